@@ -1,0 +1,344 @@
+//! The control laws: the paper's synergetic law (eq. 27) sampled at h, its exact discrete
+//! counterpart, and the PI and sliding-mode baselines. Pure functions of plain data.
+
+use plant::{integrate_zoh, Dynamics, RobotParameters, RobotState, Steering};
+use shared::{FieldError, GainSet, Reference, Scenario};
+use std::fmt;
+use std::str::FromStr;
+
+/// Which law turns the errors into torques.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum LawKind {
+    /// The paper's law, eq. 27, evaluated once per period.
+    Sc,
+    /// τ_k chosen on the sampled model so that σ_{k+1} = e^{−h/T}σ_k.
+    ScDiscrete,
+    /// A model-free PI with the synergetic law's nominal gains (baseline).
+    Pi,
+    /// Sliding mode with a sign reaching law (baseline, to show chattering).
+    Smc,
+}
+
+impl LawKind {
+    pub const ALL: [LawKind; 4] = [LawKind::Sc, LawKind::ScDiscrete, LawKind::Pi, LawKind::Smc];
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            LawKind::Sc => "sc",
+            LawKind::ScDiscrete => "sc-discrete",
+            LawKind::Pi => "pi",
+            LawKind::Smc => "smc",
+        }
+    }
+
+    /// The wire code of the law.
+    pub fn code(&self) -> u32 {
+        match self {
+            LawKind::Sc => 0,
+            LawKind::ScDiscrete => 1,
+            LawKind::Pi => 2,
+            LawKind::Smc => 3,
+        }
+    }
+
+    pub fn from_code(code: u32) -> Option<Self> {
+        LawKind::ALL.into_iter().find(|l| l.code() == code)
+    }
+}
+
+impl fmt::Display for LawKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for LawKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        LawKind::ALL
+            .into_iter()
+            .find(|l| l.name() == s)
+            .ok_or_else(|| format!("unknown law `{s}`; expected one of sc, sc-discrete, pi, smc"))
+    }
+}
+
+/// Refuses a gain set the law cannot use (DESIGN.md §4): NaN, inf, ≤ 0 for every law, and for
+/// the sampled `sc` any k or T below h/2, where it behaves like explicit Euler past its limit.
+pub fn validate_gains(law: LawKind, gains: &GainSet, dt: f64) -> Result<(), FieldError> {
+    gains.validate()?;
+    if law == LawKind::Sc {
+        let half = 0.5 * dt;
+        for (name, value) in [("k1", gains.k1), ("k2", gains.k2), ("t1", gains.t1), ("t2", gains.t2)] {
+            if value < half {
+                return Err(FieldError::new(
+                    name,
+                    format!(
+                        "is {value}, below h/2 = {half} s: law `sc` sampled at h = {dt} s is unstable there \
+                         (it acts like explicit Euler with step h/{}); use --law sc-discrete, which is stable for every value > 0",
+                        name.to_uppercase()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The macro variables σ = k∘e + I with I = ∫e (eq. 19), sampled as I_{k+1} = I_k + h·e_k.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MacroVariable {
+    pub integral: [f64; 2],
+}
+
+impl MacroVariable {
+    /// σ (eq. 19).
+    #[inline]
+    pub fn sigma(&self, k: [f64; 2], e: [f64; 2]) -> [f64; 2] {
+        [k[0] * e[0] + self.integral[0], k[1] * e[1] + self.integral[1]]
+    }
+
+    #[inline]
+    pub fn advance(&mut self, h: f64, e: [f64; 2]) {
+        self.integral[0] += h * e[0];
+        self.integral[1] += h * e[1];
+    }
+}
+
+/// The Lyapunov function L = ½σᵀσ (eq. 28).
+#[inline]
+pub fn lyapunov(sigma: [f64; 2]) -> f64 {
+    0.5 * (sigma[0] * sigma[0] + sigma[1] * sigma[1])
+}
+
+/// What one control period produces.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ControlOutput {
+    pub tau: [f64; 2],
+    pub sigma: [f64; 2],
+    /// e = V_d − V (eq. 24).
+    pub e: [f64; 2],
+    pub v_d: [f64; 2],
+    pub lyapunov: f64,
+    pub gains: GainSet,
+}
+
+impl ControlOutput {
+    pub fn is_finite(&self) -> bool {
+        self.tau.iter().chain(self.sigma.iter()).all(|x| x.is_finite())
+    }
+}
+
+/// The synergetic law (eq. 27): τ = B⁻¹[e/k + σ/(k∘T) + V̇_d + AV].
+#[inline]
+pub fn synergetic_law(dynamics: &Dynamics, v: [f64; 2], e: [f64; 2], sigma: [f64; 2], v_d_dot: [f64; 2], gains: &GainSet) -> [f64; 2] {
+    let (k, t) = (gains.k(), gains.t());
+    let accel = [
+        e[0] / k[0] + sigma[0] / (k[0] * t[0]) + v_d_dot[0],
+        e[1] / k[1] + sigma[1] / (k[1] * t[1]) + v_d_dot[1],
+    ];
+    dynamics.torque_for(accel, v)
+}
+
+/// A controller: a law, its gains, its macro variables and the model it inverts.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    law: LawKind,
+    gains: GainSet,
+    params: RobotParameters,
+    reference: Reference,
+    dt: f64,
+    macro_variable: MacroVariable,
+    /// The old k of a bumpless handover, applied once the period's error is known.
+    pending_bumpless: Option<[f64; 2]>,
+    /// Sliding-mode reaching rate η = k∘r/T (see [`Controller::compute`]).
+    reference_scale: [f64; 2],
+}
+
+impl Controller {
+    pub fn new(law: LawKind, gains: GainSet, scenario: &Scenario) -> Result<Self, FieldError> {
+        validate_gains(law, &gains, scenario.dt_s)?;
+        let scale = scenario.reference.scale();
+        Ok(Self {
+            law,
+            gains,
+            params: RobotParameters::from(&scenario.plant),
+            reference: scenario.reference,
+            dt: scenario.dt_s,
+            macro_variable: MacroVariable::default(),
+            pending_bumpless: None,
+            reference_scale: [if scale[0] > 0.0 { scale[0] } else { 1.0 }, if scale[1] > 0.0 { scale[1] } else { 1.0 }],
+        })
+    }
+
+    pub fn law(&self) -> LawKind {
+        self.law
+    }
+
+    pub fn gains(&self) -> GainSet {
+        self.gains
+    }
+
+    pub fn macro_variable(&self) -> MacroVariable {
+        self.macro_variable
+    }
+
+    /// Takes a new gain set at the next period boundary. With `bumpless`, the integral is
+    /// re-initialised so that σ does not jump; an invalid set is refused and the old one kept.
+    pub fn set_gains(&mut self, gains: GainSet, bumpless: bool) -> Result<(), FieldError> {
+        validate_gains(self.law, &gains, self.dt)?;
+        if bumpless {
+            let old = self.pending_bumpless.unwrap_or(self.gains.k());
+            self.pending_bumpless = Some(old);
+        }
+        self.gains = gains;
+        Ok(())
+    }
+
+    /// One period at step k (t = k·h) from the measured state.
+    pub fn compute(&mut self, step: u64, state: &RobotState) -> ControlOutput {
+        let t = step as f64 * self.dt;
+        let v = state.v;
+        let v_d = self.reference.value(t);
+        let e = [v_d[0] - v[0], v_d[1] - v[1]];
+        let k = self.gains.k();
+        if let Some(k_old) = self.pending_bumpless.take() {
+            // σ = k_new e + I_new = k_old e + I_old.
+            self.macro_variable.integral[0] += (k_old[0] - k[0]) * e[0];
+            self.macro_variable.integral[1] += (k_old[1] - k[1]) * e[1];
+        }
+        let sigma = self.macro_variable.sigma(k, e);
+        let v_d_dot = self.reference.derivative(t);
+        let tau = match self.law {
+            LawKind::Sc => {
+                let dynamics = Dynamics::at(&self.params, Steering::new(state.q[3]), v[1]);
+                synergetic_law(&dynamics, v, e, sigma, v_d_dot, &self.gains)
+            }
+            LawKind::ScDiscrete => self.discrete_synergetic(step, state, e, sigma),
+            LawKind::Pi => {
+                // The nominal closed loop of eq. 27 without feedforward or model:
+                // τ = B(0)⁻¹[(1/k + 1/T)∘e + I/(k∘T)].
+                let t_ = self.gains.t();
+                let i = self.macro_variable.integral;
+                let accel = [
+                    (1.0 / k[0] + 1.0 / t_[0]) * e[0] + i[0] / (k[0] * t_[0]),
+                    (1.0 / k[1] + 1.0 / t_[1]) * e[1] + i[1] / (k[1] * t_[1]),
+                ];
+                Dynamics::at(&self.params, Steering::new(0.0), 0.0).torque_for(accel, [0.0; 2])
+            }
+            LawKind::Smc => {
+                // ṡ = kė + e = −η sign(s), with η = k∘r/T so that from an error of the size of
+                // the reference it reaches as fast as the synergetic law starts.
+                let t_ = self.gains.t();
+                let eta = [k[0] * self.reference_scale[0] / t_[0], k[1] * self.reference_scale[1] / t_[1]];
+                let accel = [
+                    v_d_dot[0] + (e[0] + eta[0] * sign(sigma[0])) / k[0],
+                    v_d_dot[1] + (e[1] + eta[1] * sign(sigma[1])) / k[1],
+                ];
+                Dynamics::at(&self.params, Steering::new(state.q[3]), v[1]).torque_for(accel, v)
+            }
+        };
+        self.macro_variable.advance(self.dt, e);
+        ControlOutput { tau, sigma, e, v_d, lyapunov: lyapunov(sigma), gains: self.gains }
+    }
+
+    /// σ_{k+1} = e^{−h/T}σ_k on the sampled nominal model: the period's ZOH-RK4 map, inverted
+    /// for τ by Newton's method with the Jacobian h·B, which converges in a few iterations
+    /// because the map is affine in τ up to O(h²).
+    fn discrete_synergetic(&self, step: u64, state: &RobotState, e: [f64; 2], sigma: [f64; 2]) -> [f64; 2] {
+        let h = self.dt;
+        let (k, t_) = (self.gains.k(), self.gains.t());
+        let t = step as f64 * h;
+        let rho = [(-h / t_[0]).exp(), (-h / t_[1]).exp()];
+        let integral_next = [
+            self.macro_variable.integral[0] + h * e[0],
+            self.macro_variable.integral[1] + h * e[1],
+        ];
+        let e_next = [
+            (rho[0] * sigma[0] - integral_next[0]) / k[0],
+            (rho[1] * sigma[1] - integral_next[1]) / k[1],
+        ];
+        let v_d_next = self.reference.value(t + h);
+        let target = [v_d_next[0] - e_next[0], v_d_next[1] - e_next[1]];
+        let dynamics = Dynamics::at(&self.params, Steering::new(state.q[3]), state.v[1]);
+        let hb = dynamics.input_gain();
+        let hb = plant::Mat2([[h * hb.0[0][0], h * hb.0[0][1]], [h * hb.0[1][0], h * hb.0[1][1]]]);
+        let mut tau = dynamics.torque_for([(target[0] - state.v[0]) / h, (target[1] - state.v[1]) / h], state.v);
+        for _ in 0..6 {
+            let reached = integrate_zoh(&self.params, state, tau, t, h, |_| [0.0; 2]).v;
+            let residual = [target[0] - reached[0], target[1] - reached[1]];
+            let delta = hb.solve(residual);
+            tau[0] += delta[0];
+            tau[1] += delta[1];
+            let size = 1.0 + target[0].abs().max(target[1].abs());
+            if residual[0].abs().max(residual[1].abs()) < 1e-15 * size {
+                break;
+            }
+        }
+        tau
+    }
+}
+
+#[inline]
+fn sign(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn slalom() -> Scenario {
+        Scenario::resolve("slalom").unwrap()
+    }
+
+    #[test]
+    fn sc_refuses_t_below_half_h_with_a_hint() {
+        let err = validate_gains(LawKind::Sc, &GainSet::new(10.0, 10.0, 0.0002, 0.1), 1e-3).unwrap_err();
+        assert_eq!(err.field, "t1");
+        assert!(err.reason.contains("sc-discrete"), "{err}");
+        assert!(validate_gains(LawKind::ScDiscrete, &GainSet::new(10.0, 10.0, 0.0002, 0.1), 1e-3).is_ok());
+        for bad in [f64::NAN, f64::INFINITY, 0.0, -1.0] {
+            for law in LawKind::ALL {
+                assert!(validate_gains(law, &GainSet::new(10.0, bad, 0.1, 0.1), 1e-3).is_err());
+            }
+        }
+    }
+
+    #[test]
+    fn refused_gains_leave_the_old_set_in_place() {
+        let mut c = Controller::new(LawKind::Sc, GainSet::new(10.0, 10.0, 0.1, 0.1), &slalom()).unwrap();
+        assert!(c.set_gains(GainSet::new(10.0, f64::NAN, 0.1, 0.1), true).is_err());
+        assert_eq!(c.gains(), GainSet::new(10.0, 10.0, 0.1, 0.1));
+    }
+
+    #[test]
+    fn bumpless_handover_keeps_sigma_continuous() {
+        let scenario = slalom();
+        let mut c = Controller::new(LawKind::Sc, GainSet::new(10.0, 10.0, 0.1, 0.1), &scenario).unwrap();
+        let state = RobotState { q: [0.0, 0.0, 0.0, 0.1, 0.0], v: [0.4, 0.2] };
+        c.compute(0, &state);
+        // What σ would be at step 1 with the old gains.
+        let mut probe = c.clone();
+        let sigma_old = probe.compute(1, &state).sigma;
+        c.set_gains(GainSet::new(50.0, 3.0, 0.05, 0.2), true).unwrap();
+        let sigma_new = c.compute(1, &state).sigma;
+        for i in 0..2 {
+            assert!((sigma_old[i] - sigma_new[i]).abs() < 1e-12, "{sigma_old:?} vs {sigma_new:?}");
+        }
+    }
+
+    #[test]
+    fn law_names_round_trip() {
+        for law in LawKind::ALL {
+            assert_eq!(law.name().parse::<LawKind>().unwrap(), law);
+            assert_eq!(LawKind::from_code(law.code()), Some(law));
+        }
+        assert!("lqr".parse::<LawKind>().is_err());
+    }
+}

@@ -1,0 +1,7 @@
+//! Control of the car-like robot's linear and steering velocities: the synergetic laws of the
+//! paper's sec. 3, baselines, and (module `fuzzy`) the interval type-2 fuzzy gain scheduler of
+//! sec. 5. Pure computation, shared by the controller process and the offline simulation.
+
+pub mod law;
+
+pub use law::{lyapunov, synergetic_law, validate_gains, ControlOutput, Controller, LawKind, MacroVariable};

@@ -1,0 +1,140 @@
+//! The car-like mobile robot as a sampled plant: the model of the paper's sec. 2 with the gaps
+//! of DESIGN.md §2 filled, a zero-order hold on the torque, RK4 integration, disturbances,
+//! steering and torque limits, and detection of the steering singularity.
+//!
+//! Pure computation: the plant process and the offline simulation both drive [`Plant`].
+
+pub mod disturbance;
+pub mod model;
+
+pub use disturbance::Disturbance;
+pub use model::{
+    distance_to_singularity, integrate_zoh, state_derivative, Dynamics, Mat2, RobotParameters,
+    RobotState, Steering, RK4_SUBSTEPS,
+};
+
+use shared::{PlantOptions, Scenario};
+
+/// Why the plant refused to go on.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlantStop {
+    #[error("singular: steering angle ψ = {psi:.4} rad is within {margin} rad of π/2 + nπ at t = {t_s:.3} s; the model loses controllability there (DESIGN.md §2)")]
+    Singular { t_s: f64, psi: f64, margin: f64 },
+    #[error("diverged at t = {t_s:.3} s: {reason}")]
+    Diverged { t_s: f64, reason: String },
+}
+
+/// What the plant publishes each period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantSample {
+    pub step: u64,
+    pub t_s: f64,
+    pub state: RobotState,
+    /// The disturbance acting at t.
+    pub d: [f64; 2],
+}
+
+/// The sampled plant.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    params: RobotParameters,
+    options: PlantOptions,
+    disturbance: Disturbance,
+    dt: f64,
+    step: u64,
+    state: RobotState,
+}
+
+impl Plant {
+    pub fn new(scenario: &Scenario) -> Self {
+        let mut disturbance = Disturbance::new(&scenario.disturbance);
+        disturbance.begin_period(0);
+        Self {
+            params: RobotParameters::from(&scenario.plant),
+            options: scenario.plant,
+            disturbance,
+            dt: scenario.dt_s,
+            step: 0,
+            state: RobotState { q: scenario.initial.q, v: scenario.initial.v },
+        }
+    }
+
+    pub fn parameters(&self) -> &RobotParameters {
+        &self.params
+    }
+
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    pub fn step_index(&self) -> u64 {
+        self.step
+    }
+
+    /// t = k·h, computed from the index so it never drifts.
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.dt
+    }
+
+    pub fn state(&self) -> RobotState {
+        self.state
+    }
+
+    pub fn sample(&self) -> PlantSample {
+        let t_s = self.time();
+        PlantSample { step: self.step, t_s, state: self.state, d: self.disturbance.at(t_s) }
+    }
+
+    /// The torque the actuators can produce (the optional torque limit).
+    #[inline]
+    pub fn saturate(&self, tau: [f64; 2]) -> [f64; 2] {
+        let mut out = tau;
+        for (i, limit) in self.options.torque_limit.iter().enumerate() {
+            if *limit > 0.0 {
+                out[i] = out[i].clamp(-limit, *limit);
+            }
+        }
+        out
+    }
+
+    /// Advances one period with τ held. On error the state is left at the last good value.
+    pub fn step(&mut self, tau: [f64; 2]) -> Result<(), PlantStop> {
+        let t0 = self.time();
+        if !(tau[0].is_finite() && tau[1].is_finite()) {
+            return Err(PlantStop::Diverged { t_s: t0, reason: format!("non-finite torque {tau:?} refused") });
+        }
+        let tau = self.saturate(tau);
+        let disturbance = &self.disturbance;
+        let mut next = integrate_zoh(&self.params, &self.state, tau, t0, self.dt, |t| disturbance.at(t));
+        self.apply_steering_limit(&mut next);
+        let t1 = (self.step + 1) as f64 * self.dt;
+        if !next.is_finite() {
+            return Err(PlantStop::Diverged { t_s: t1, reason: "the state became non-finite".into() });
+        }
+        let speed_limit = self.options.divergence_speed;
+        if next.v[0].abs() > speed_limit || next.v[1].abs() > speed_limit {
+            return Err(PlantStop::Diverged {
+                t_s: t1,
+                reason: format!("velocity {:?} exceeds divergence_speed = {speed_limit}", next.v),
+            });
+        }
+        if distance_to_singularity(next.q[3]) < self.options.singularity_margin {
+            return Err(PlantStop::Singular { t_s: t1, psi: next.q[3], margin: self.options.singularity_margin });
+        }
+        self.state = next;
+        self.step += 1;
+        self.disturbance.begin_period(self.step);
+        Ok(())
+    }
+
+    fn apply_steering_limit(&self, s: &mut RobotState) {
+        let limit = self.options.steering_limit;
+        if limit > 0.0 && s.q[3].abs() > limit {
+            let sign = s.q[3].signum();
+            s.q[3] = sign * limit;
+            if s.v[1] * sign > 0.0 {
+                s.v[1] = 0.0;
+            }
+        }
+    }
+}

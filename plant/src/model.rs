@@ -1,0 +1,291 @@
+//! The reduced dynamic model of the car-like robot (paper eq. 13-15, DESIGN.md §2).
+//!
+//! Closed forms of M = SᵀM̄S, V_m = Sᵀ(M̄Ṡ + V̄_mS) and N = SᵀN̄, checked against the numerical
+//! projection of the paper's 5×5 matrices in `tests/projection.rs`.
+
+use shared::PlantOptions;
+
+/// Tab. 1 plus the wheel radius the paper leaves out.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotParameters {
+    /// I_θ (kg m²).
+    pub inertia_body: f64,
+    /// I_w (kg m²).
+    pub inertia_wheel: f64,
+    /// m (kg).
+    pub mass: f64,
+    /// d (m).
+    pub wheelbase: f64,
+    /// a (m).
+    pub wheel_radius: f64,
+}
+
+impl Default for RobotParameters {
+    fn default() -> Self {
+        Self::from(&PlantOptions::default())
+    }
+}
+
+impl From<&PlantOptions> for RobotParameters {
+    fn from(o: &PlantOptions) -> Self {
+        Self {
+            inertia_body: o.inertia_body,
+            inertia_wheel: o.inertia_wheel,
+            mass: o.mass,
+            wheelbase: o.wheelbase,
+            wheel_radius: o.wheel_radius,
+        }
+    }
+}
+
+/// A 2×2 matrix, row-major; the model never needs more.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mat2(pub [[f64; 2]; 2]);
+
+impl Mat2 {
+    #[inline]
+    pub fn mul_vec(&self, x: [f64; 2]) -> [f64; 2] {
+        let m = &self.0;
+        [m[0][0] * x[0] + m[0][1] * x[1], m[1][0] * x[0] + m[1][1] * x[1]]
+    }
+
+    #[inline]
+    pub fn mul(&self, other: &Mat2) -> Mat2 {
+        let (a, b) = (&self.0, &other.0);
+        Mat2([
+            [a[0][0] * b[0][0] + a[0][1] * b[1][0], a[0][0] * b[0][1] + a[0][1] * b[1][1]],
+            [a[1][0] * b[0][0] + a[1][1] * b[1][0], a[1][0] * b[0][1] + a[1][1] * b[1][1]],
+        ])
+    }
+
+    #[inline]
+    pub fn determinant(&self) -> f64 {
+        let m = &self.0;
+        m[0][0] * m[1][1] - m[0][1] * m[1][0]
+    }
+
+    /// Solves self · x = b by Cramer's rule.
+    #[inline]
+    pub fn solve(&self, b: [f64; 2]) -> [f64; 2] {
+        let m = &self.0;
+        let det = self.determinant();
+        [(m[1][1] * b[0] - m[0][1] * b[1]) / det, (m[0][0] * b[1] - m[1][0] * b[0]) / det]
+    }
+
+    #[inline]
+    pub fn inverse(&self) -> Mat2 {
+        let m = &self.0;
+        let inv = 1.0 / self.determinant();
+        Mat2([[m[1][1] * inv, -m[0][1] * inv], [-m[1][0] * inv, m[0][0] * inv]])
+    }
+}
+
+/// The trigonometry of the steering angle that every matrix of the model needs.
+#[derive(Debug, Clone, Copy)]
+pub struct Steering {
+    pub sin: f64,
+    pub tan: f64,
+    pub sec2: f64,
+}
+
+impl Steering {
+    #[inline]
+    pub fn new(psi: f64) -> Self {
+        let (sin, cos) = psi.sin_cos();
+        let sec = 1.0 / cos;
+        Self { sin, tan: sin * sec, sec2: sec * sec }
+    }
+}
+
+/// The model matrices at one state.
+#[derive(Debug, Clone, Copy)]
+pub struct Dynamics {
+    /// M(q), eq. 13.
+    pub inertia: Mat2,
+    /// V_m(q, q̇), eq. 13.
+    pub coriolis: Mat2,
+    /// N(q) = diag(n1, n2), eq. 13.
+    pub input: [f64; 2],
+}
+
+impl Dynamics {
+    /// M, V_m and N at steering angle ψ and steering velocity ψ̇.
+    #[inline]
+    pub fn at(p: &RobotParameters, steering: Steering, psi_dot: f64) -> Self {
+        let Steering { sin, tan, sec2 } = steering;
+        let d = p.wheelbase;
+        let a = p.wheel_radius;
+        let iw2 = 2.0 * p.inertia_wheel;
+        let m12 = iw2 * tan / d;
+        let inertia = Mat2([
+            [p.mass + p.inertia_body * tan * tan / (d * d) + 8.0 * p.inertia_wheel / (a * a), m12],
+            [m12, iw2],
+        ]);
+        let coriolis = Mat2([
+            [p.inertia_body * tan * sec2 * psi_dot / (d * d), 0.0],
+            [iw2 * sec2 * psi_dot / d, 0.0],
+        ]);
+        // The 1/a term is the paper's (dimensionally odd), kept as written (DESIGN.md §2).
+        let input = [1.0 + 1.0 / a + sin * sin, 1.0];
+        Self { inertia, coriolis, input }
+    }
+
+    /// A = M⁻¹V_m (eq. 14).
+    #[inline]
+    pub fn drift(&self) -> Mat2 {
+        self.inertia.inverse().mul(&self.coriolis)
+    }
+
+    /// B = M⁻¹N (eq. 14).
+    #[inline]
+    pub fn input_gain(&self) -> Mat2 {
+        let inv = self.inertia.inverse().0;
+        Mat2([
+            [inv[0][0] * self.input[0], inv[0][1] * self.input[1]],
+            [inv[1][0] * self.input[0], inv[1][1] * self.input[1]],
+        ])
+    }
+
+    /// V̇ = −AV + Bτ + d (eq. 14), computed as M⁻¹(Nτ − V_mV) + d.
+    #[inline]
+    pub fn acceleration(&self, v: [f64; 2], tau: [f64; 2], d: [f64; 2]) -> [f64; 2] {
+        let c = self.coriolis.mul_vec(v);
+        let rhs = [self.input[0] * tau[0] - c[0], self.input[1] * tau[1] - c[1]];
+        let a = self.inertia.solve(rhs);
+        [a[0] + d[0], a[1] + d[1]]
+    }
+
+    /// The torque that produces acceleration `accel` with no disturbance:
+    /// τ = B⁻¹(accel + AV) = N⁻¹(M·accel + V_mV).
+    #[inline]
+    pub fn torque_for(&self, accel: [f64; 2], v: [f64; 2]) -> [f64; 2] {
+        let ma = self.inertia.mul_vec(accel);
+        let c = self.coriolis.mul_vec(v);
+        [(ma[0] + c[0]) / self.input[0], (ma[1] + c[1]) / self.input[1]]
+    }
+}
+
+/// The full state: pose q = [x, y, θ, ψ, φ] and velocities V = [v, ψ̇].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RobotState {
+    pub q: [f64; 5],
+    pub v: [f64; 2],
+}
+
+impl RobotState {
+    #[inline]
+    fn axpy(&self, h: f64, k: &RobotState) -> RobotState {
+        let mut out = *self;
+        for i in 0..5 {
+            out.q[i] += h * k.q[i];
+        }
+        for i in 0..2 {
+            out.v[i] += h * k.v[i];
+        }
+        out
+    }
+
+    pub fn is_finite(&self) -> bool {
+        self.q.iter().chain(self.v.iter()).all(|x| x.is_finite())
+    }
+}
+
+/// q̇ = S(q)V (eq. 1, with the columns of DESIGN.md §8) and V̇ from eq. 14.
+#[inline]
+pub fn state_derivative(p: &RobotParameters, s: &RobotState, tau: [f64; 2], d: [f64; 2]) -> RobotState {
+    let steering = Steering::new(s.q[3]);
+    let (sin_theta, cos_theta) = s.q[2].sin_cos();
+    let v = s.v[0];
+    let dynamics = Dynamics::at(p, steering, s.v[1]);
+    RobotState {
+        q: [v * cos_theta, v * sin_theta, v * steering.tan / p.wheelbase, s.v[1], v / p.wheel_radius],
+        v: dynamics.acceleration(s.v, tau, d),
+    }
+}
+
+/// Substeps of the classical RK4 per control period (DESIGN.md §2).
+pub const RK4_SUBSTEPS: u32 = 4;
+
+/// One control period h with τ held (zero-order hold), RK4 in [`RK4_SUBSTEPS`] substeps; the
+/// disturbance is evaluated at the stage times.
+#[inline]
+pub fn integrate_zoh(
+    p: &RobotParameters,
+    start: &RobotState,
+    tau: [f64; 2],
+    t0: f64,
+    h: f64,
+    disturbance: impl Fn(f64) -> [f64; 2],
+) -> RobotState {
+    let hs = h / RK4_SUBSTEPS as f64;
+    let mut s = *start;
+    for j in 0..RK4_SUBSTEPS {
+        let t = t0 + j as f64 * hs;
+        let d_mid = disturbance(t + 0.5 * hs);
+        let k1 = state_derivative(p, &s, tau, disturbance(t));
+        let k2 = state_derivative(p, &s.axpy(0.5 * hs, &k1), tau, d_mid);
+        let k3 = state_derivative(p, &s.axpy(0.5 * hs, &k2), tau, d_mid);
+        let k4 = state_derivative(p, &s.axpy(hs, &k3), tau, disturbance(t + hs));
+        for i in 0..5 {
+            s.q[i] += hs / 6.0 * (k1.q[i] + 2.0 * k2.q[i] + 2.0 * k3.q[i] + k4.q[i]);
+        }
+        for i in 0..2 {
+            s.v[i] += hs / 6.0 * (k1.v[i] + 2.0 * k2.v[i] + 2.0 * k3.v[i] + k4.v[i]);
+        }
+    }
+    s
+}
+
+/// Distance of ψ from the nearest singular steering angle π/2 + nπ (DESIGN.md §2).
+#[inline]
+pub fn distance_to_singularity(psi: f64) -> f64 {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let r = (psi - FRAC_PI_2).rem_euclid(PI);
+    r.min(PI - r)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn torque_for_inverts_acceleration() {
+        let p = RobotParameters::default();
+        let dyn_ = Dynamics::at(&p, Steering::new(0.7), -0.4);
+        let v = [0.8, -0.4];
+        let accel = [0.3, -1.2];
+        let tau = dyn_.torque_for(accel, v);
+        let back = dyn_.acceleration(v, tau, [0.0; 2]);
+        assert!((back[0] - accel[0]).abs() < 1e-12 && (back[1] - accel[1]).abs() < 1e-12);
+        // And the explicit A, B form of eq. 14 agrees.
+        let a = dyn_.drift().mul_vec(v);
+        let b = dyn_.input_gain().mul_vec(tau);
+        assert!((b[0] - a[0] - accel[0]).abs() < 1e-12 && (b[1] - a[1] - accel[1]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn distance_to_singularity_wraps() {
+        use std::f64::consts::FRAC_PI_2;
+        assert!((distance_to_singularity(0.0) - FRAC_PI_2).abs() < 1e-15);
+        assert!(distance_to_singularity(FRAC_PI_2) < 1e-15);
+        assert!(distance_to_singularity(-FRAC_PI_2 - 0.01) < 0.0100001);
+        assert!((distance_to_singularity(3.0 * FRAC_PI_2 - 0.2) - 0.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rk4_is_fourth_order_on_free_rolling() {
+        // With τ = 0, ψ̇ = 0 and ψ fixed the robot rolls on a circle at constant v: the position
+        // after one period is known in closed form.
+        let p = RobotParameters::default();
+        let psi = 0.3;
+        let start = RobotState { q: [0.0, 0.0, 0.0, psi, 0.0], v: [1.0, 0.0] };
+        let h = 0.01;
+        let end = integrate_zoh(&p, &start, [0.0; 2], 0.0, h, |_| [0.0; 2]);
+        let omega = psi.tan() / p.wheelbase;
+        let exact_x = (omega * h).sin() / omega;
+        let exact_y = (1.0 - (omega * h).cos()) / omega;
+        assert!((end.q[0] - exact_x).abs() < 1e-14, "{}", end.q[0] - exact_x);
+        assert!((end.q[1] - exact_y).abs() < 1e-14);
+        assert_eq!(end.v, [1.0, 0.0]);
+    }
+}

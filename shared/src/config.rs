@@ -1,0 +1,179 @@
+//! Loading TOML input files with errors that name the file, the field and the reason.
+//!
+//! Every user-facing input (scenario, gain set, fuzzy configuration, fault plan) goes through
+//! [`parse_toml`], so a typo in any of them reads the same way: `file: field `a.b`: reason`.
+
+use serde::de::DeserializeOwned;
+use std::fmt;
+use std::path::Path;
+
+/// A refused input: which file, which field, and why. Binaries map it to exit code 2.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub struct ConfigError {
+    pub file: String,
+    pub field: String,
+    pub reason: String,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.field.is_empty() {
+            write!(f, "{}: {}", self.file, self.reason)
+        } else {
+            write!(f, "{}: field `{}`: {}", self.file, self.field, self.reason)
+        }
+    }
+}
+
+impl ConfigError {
+    pub fn new(file: impl Into<String>, field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self {
+            file: file.into(),
+            field: field.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
+/// A field-level validation failure before the file name is known.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("field `{field}`: {reason}")]
+pub struct FieldError {
+    pub field: String,
+    pub reason: String,
+}
+
+impl FieldError {
+    pub fn new(field: impl Into<String>, reason: impl Into<String>) -> Self {
+        Self {
+            field: field.into(),
+            reason: reason.into(),
+        }
+    }
+
+    pub fn in_file(self, file: impl Into<String>) -> ConfigError {
+        ConfigError::new(file, self.field, self.reason)
+    }
+
+    /// Prefixes the field path, so nested validators can report `plant.torque_limit`.
+    pub fn within(mut self, parent: &str) -> Self {
+        self.field = if self.field.is_empty() {
+            parent.to_string()
+        } else {
+            format!("{parent}.{}", self.field)
+        };
+        self
+    }
+}
+
+/// A value every physical parameter must satisfy: finite and strictly positive.
+pub fn require_positive(field: &str, value: f64) -> Result<(), FieldError> {
+    if value.is_nan() {
+        Err(FieldError::new(field, "is NaN; it must be a finite number > 0"))
+    } else if value.is_infinite() {
+        Err(FieldError::new(field, format!("is {value}; it must be finite and > 0")))
+    } else if value <= 0.0 {
+        Err(FieldError::new(field, format!("is {value}; it must be > 0")))
+    } else {
+        Ok(())
+    }
+}
+
+/// Finite, any sign.
+pub fn require_finite(field: &str, value: f64) -> Result<(), FieldError> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(FieldError::new(field, format!("is {value}; it must be a finite number")))
+    }
+}
+
+/// Finite and ≥ 0.
+pub fn require_non_negative(field: &str, value: f64) -> Result<(), FieldError> {
+    require_finite(field, value)?;
+    if value < 0.0 {
+        return Err(FieldError::new(field, format!("is {value}; it must be >= 0")));
+    }
+    Ok(())
+}
+
+/// Parses TOML into `T`, reporting the dotted path of the field that failed.
+pub fn parse_toml<T: DeserializeOwned>(file: &str, text: &str) -> Result<T, ConfigError> {
+    let deserializer = toml::Deserializer::new(text);
+    serde_path_to_error::deserialize(deserializer).map_err(|err| {
+        let field = err.path().to_string();
+        let field = if field == "." { String::new() } else { field };
+        let reason = first_line(&err.inner().message().to_string());
+        let location = err
+            .inner()
+            .span()
+            .map(|span| format!(" (at line {})", line_of(text, span.start)))
+            .unwrap_or_default();
+        ConfigError::new(file, field, format!("{reason}{location}"))
+    })
+}
+
+/// Reads and parses a TOML file; a missing or unreadable file is a [`ConfigError`] too.
+pub fn load_toml<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path)
+        .map_err(|err| ConfigError::new(&file, "", format!("cannot read file: {err}")))?;
+    parse_toml(&file, &text)
+}
+
+fn first_line(message: &str) -> String {
+    message.lines().next().unwrap_or("").trim().to_string()
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde::Deserialize;
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct Inner {
+        value: f64,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct Outer {
+        inner: Inner,
+    }
+
+    #[test]
+    fn wrong_type_names_the_nested_field() {
+        let err = parse_toml::<Outer>("f.toml", "[inner]\nvalue = \"x\"\n").unwrap_err();
+        assert_eq!(err.file, "f.toml");
+        assert_eq!(err.field, "inner.value");
+        assert!(err.reason.contains("invalid type"), "{err}");
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let err = parse_toml::<Outer>("f.toml", "[inner]\nvalue = 1.0\nvalu = 2.0\n").unwrap_err();
+        assert!(err.to_string().contains("valu"), "{err}");
+    }
+
+    #[test]
+    fn integers_are_accepted_for_floats() {
+        let outer: Outer = parse_toml("f.toml", "[inner]\nvalue = 455\n").unwrap();
+        assert_eq!(outer.inner.value, 455.0);
+    }
+
+    #[test]
+    fn positivity_refuses_nan_inf_zero_negative() {
+        assert!(require_positive("k1", f64::NAN).unwrap_err().reason.contains("NaN"));
+        assert!(require_positive("k1", f64::INFINITY).is_err());
+        assert!(require_positive("k1", 0.0).is_err());
+        assert!(require_positive("k1", -1.0).is_err());
+        assert!(require_positive("k1", 1e-9).is_ok());
+    }
+}

@@ -1,0 +1,162 @@
+//! Gain sets (k1, k2, T1, T2) of the synergetic law and their TOML files.
+
+use crate::config::{load_toml, parse_toml, require_positive, ConfigError, FieldError};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The four parameters of the macro variables (eq. 19) and their time constants (eq. 18).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GainSet {
+    pub k1: f64,
+    pub k2: f64,
+    pub t1: f64,
+    pub t2: f64,
+}
+
+impl GainSet {
+    /// The GWO/TISE column of the paper's Tab. 3: the default before the fuzzy scheduler.
+    pub const PAPER_DEFAULT: GainSet = GainSet::new(455.0, 497.0, 0.004, 0.003);
+
+    pub const fn new(k1: f64, k2: f64, t1: f64, t2: f64) -> Self {
+        Self { k1, k2, t1, t2 }
+    }
+
+    pub fn k(&self) -> [f64; 2] {
+        [self.k1, self.k2]
+    }
+
+    pub fn t(&self) -> [f64; 2] {
+        [self.t1, self.t2]
+    }
+
+    pub fn to_array(&self) -> [f64; 4] {
+        [self.k1, self.k2, self.t1, self.t2]
+    }
+
+    pub fn from_array(a: [f64; 4]) -> Self {
+        Self::new(a[0], a[1], a[2], a[3])
+    }
+
+    /// All four finite and > 0 (DESIGN.md §4); law-specific limits are the controller's.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        require_positive("k1", self.k1)?;
+        require_positive("k2", self.k2)?;
+        require_positive("t1", self.t1)?;
+        require_positive("t2", self.t2)?;
+        Ok(())
+    }
+
+    /// Parses `k1,k2,t1,t2` as given on a command line.
+    pub fn parse_list(text: &str) -> Result<Self, FieldError> {
+        let names = ["k1", "k2", "t1", "t2"];
+        let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+        if parts.len() != 4 {
+            return Err(FieldError::new(
+                "gains",
+                format!("expected four comma-separated numbers k1,k2,t1,t2, got {}", parts.len()),
+            ));
+        }
+        let mut values = [0.0; 4];
+        for (i, part) in parts.iter().enumerate() {
+            values[i] = part
+                .parse::<f64>()
+                .map_err(|_| FieldError::new(names[i], format!("`{part}` is not a number")))?;
+        }
+        let gains = Self::from_array(values);
+        gains.validate()?;
+        Ok(gains)
+    }
+}
+
+impl Default for GainSet {
+    fn default() -> Self {
+        Self::PAPER_DEFAULT
+    }
+}
+
+impl std::fmt::Display for GainSet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "k1={} k2={} T1={} T2={}", self.k1, self.k2, self.t1, self.t2)
+    }
+}
+
+/// A gain file: the four gains and where they came from (`manual`, `gwo-ise`, ...).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GainFile {
+    pub k1: f64,
+    pub k2: f64,
+    pub t1: f64,
+    pub t2: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
+}
+
+impl GainFile {
+    pub fn gains(&self) -> GainSet {
+        GainSet::new(self.k1, self.k2, self.t1, self.t2)
+    }
+
+    pub fn parse(file: &str, text: &str) -> Result<Self, ConfigError> {
+        let parsed: GainFile = parse_toml(file, text)?;
+        parsed.gains().validate().map_err(|e| e.in_file(file))?;
+        Ok(parsed)
+    }
+
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let parsed: GainFile = load_toml(path)?;
+        parsed
+            .gains()
+            .validate()
+            .map_err(|e| e.in_file(path.display().to_string()))?;
+        Ok(parsed)
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a gain file always serialises")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_a_gain_file_with_integers_and_source() {
+        let file = GainFile::parse("g.toml", "k1 = 455\nk2 = 497\nt1 = 0.004\nt2 = 0.003\nsource = \"gwo-ise\"\n").unwrap();
+        assert_eq!(file.gains(), GainSet::PAPER_DEFAULT);
+        assert_eq!(file.source.as_deref(), Some("gwo-ise"));
+    }
+
+    #[test]
+    fn refuses_bad_values_naming_the_field() {
+        for (text, field) in [
+            ("k1 = -1.0\nk2 = 1.0\nt1 = 0.1\nt2 = 0.1\n", "k1"),
+            ("k1 = 1.0\nk2 = 0.0\nt1 = 0.1\nt2 = 0.1\n", "k2"),
+            ("k1 = 1.0\nk2 = 1.0\nt1 = nan\nt2 = 0.1\n", "t1"),
+            ("k1 = 1.0\nk2 = 1.0\nt1 = 0.1\nt2 = inf\n", "t2"),
+            ("k1 = 1.0\nk2 = 1.0\nt1 = 0.1\nt2 = 0.1\nkp = 3.0\n", "kp"),
+            ("k1 = \"a\"\nk2 = 1.0\nt1 = 0.1\nt2 = 0.1\n", "k1"),
+        ] {
+            let err = GainFile::parse("g.toml", text).unwrap_err();
+            assert_eq!(err.file, "g.toml");
+            assert_eq!(err.field, field, "{err}");
+        }
+        let err = GainFile::parse("g.toml", "k1 = 1.0\nk2 = 1.0\nt1 = 0.1\nt2 = 0.1\nkp = 3.0\n").unwrap_err();
+        assert!(err.reason.contains("kp"), "{err}");
+    }
+
+    #[test]
+    fn parses_a_command_line_list() {
+        assert_eq!(GainSet::parse_list("455, 497,0.004,0.003").unwrap(), GainSet::PAPER_DEFAULT);
+        assert_eq!(GainSet::parse_list("1,2,3").unwrap_err().field, "gains");
+        assert_eq!(GainSet::parse_list("1,2,x,4").unwrap_err().field, "t1");
+        assert_eq!(GainSet::parse_list("1,2,3,-4").unwrap_err().field, "t2");
+    }
+
+    #[test]
+    fn round_trips_through_toml() {
+        let file = GainFile { k1: 1.5, k2: 2.0, t1: 0.01, t2: 0.02, source: Some("gwo-iae".into()) };
+        assert_eq!(GainFile::parse("x", &file.to_toml()).unwrap(), file);
+    }
+}

@@ -1,0 +1,141 @@
+//! report.json (DESIGN.md §7).
+
+use crate::gains::GainSet;
+use crate::metrics::Metrics;
+use serde::{Deserialize, Serialize};
+
+/// How a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Status {
+    Completed,
+    Singular,
+    Diverged,
+    Aborted,
+}
+
+impl Status {
+    /// The process exit code for this outcome (DESIGN.md §7).
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Status::Completed => 0,
+            Status::Singular | Status::Diverged => 3,
+            Status::Aborted => 1,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Outcome {
+    pub status: Status,
+    pub message: String,
+    /// Simulated time at which the run ended (s).
+    pub t_s: f64,
+}
+
+/// p50/p90/p99/p99.9/max of a latency distribution, in µs.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Percentiles {
+    pub p50: f64,
+    pub p90: f64,
+    pub p99: f64,
+    pub p999: f64,
+    pub max: f64,
+    pub count: u64,
+}
+
+/// What the operating system granted when real-time settings were asked for.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct RealtimeGranted {
+    pub requested: bool,
+    pub sched_fifo: bool,
+    pub priority: i32,
+    pub affinity: Vec<usize>,
+    pub mlockall: bool,
+    pub notes: Vec<String>,
+}
+
+/// `timing` for process runs.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Timing {
+    pub tick_lateness_us: Percentiles,
+    pub latency_us: Percentiles,
+    pub controller_compute_us: Percentiles,
+    pub deadline_misses: u64,
+    pub failsafe_cycles: u64,
+    pub realtime: RealtimeGranted,
+}
+
+/// `samples` for process runs.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct SampleCounts {
+    pub published: u64,
+    pub recorded: u64,
+    pub dropped: u64,
+}
+
+/// One entry of `faults`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FaultRecord {
+    pub kind: String,
+    pub at_s: f64,
+    pub detected_after_ms: Option<f64>,
+    pub recovered_after_ms: Option<f64>,
+}
+
+/// A gain set in effect from `from_s`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GainSetUse {
+    pub id: u64,
+    pub from_s: f64,
+    pub gains: GainSet,
+    pub source: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    pub scenario: String,
+    pub law: String,
+    /// `fixed` or `fuzzy`.
+    pub scheduler: String,
+    /// `offline`, `realtime` or `lockstep`.
+    pub mode: String,
+    pub dt_s: f64,
+    pub duration_s: f64,
+    pub cycles: u64,
+    pub initial_gains: GainSet,
+    pub outcome: Outcome,
+    pub metrics: Metrics,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timing: Option<Timing>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub samples: Option<SampleCounts>,
+    #[serde(default)]
+    pub faults: Vec<FaultRecord>,
+    #[serde(default)]
+    pub gain_sets: Vec<GainSetUse>,
+}
+
+impl Report {
+    /// Serialises with every non-finite number refused: NaN never reaches a file.
+    pub fn to_json(&self) -> Result<String, serde_json::Error> {
+        serde_json::to_string_pretty(self)
+    }
+
+    pub fn write(&self, path: &std::path::Path) -> std::io::Result<()> {
+        let text = self.to_json().map_err(std::io::Error::other)?;
+        if !self.metrics_are_finite() {
+            return Err(std::io::Error::other("report has a non-finite metric"));
+        }
+        std::fs::write(path, text + "\n")
+    }
+
+    fn metrics_are_finite(&self) -> bool {
+        let m = &self.metrics;
+        [m.v, m.psi_dot].iter().all(|c| {
+            [c.mean_abs_error, c.max_abs_error, c.ise, c.itse, c.iae, c.itae]
+                .iter()
+                .all(|v| v.is_finite())
+        })
+    }
+}
