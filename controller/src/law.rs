@@ -68,7 +68,12 @@ pub fn validate_gains(law: LawKind, gains: &GainSet, dt: f64) -> Result<(), Fiel
     gains.validate()?;
     if law == LawKind::Sc {
         let half = 0.5 * dt;
-        for (name, value) in [("k1", gains.k1), ("k2", gains.k2), ("t1", gains.t1), ("t2", gains.t2)] {
+        for (name, value) in [
+            ("k1", gains.k1),
+            ("k2", gains.k2),
+            ("t1", gains.t1),
+            ("t2", gains.t2),
+        ] {
             if value < half {
                 return Err(FieldError::new(
                     name,
@@ -94,7 +99,10 @@ impl MacroVariable {
     /// σ (eq. 19).
     #[inline]
     pub fn sigma(&self, k: [f64; 2], e: [f64; 2]) -> [f64; 2] {
-        [k[0] * e[0] + self.integral[0], k[1] * e[1] + self.integral[1]]
+        [
+            k[0] * e[0] + self.integral[0],
+            k[1] * e[1] + self.integral[1],
+        ]
     }
 
     #[inline]
@@ -124,13 +132,23 @@ pub struct ControlOutput {
 
 impl ControlOutput {
     pub fn is_finite(&self) -> bool {
-        self.tau.iter().chain(self.sigma.iter()).all(|x| x.is_finite())
+        self.tau
+            .iter()
+            .chain(self.sigma.iter())
+            .all(|x| x.is_finite())
     }
 }
 
 /// The synergetic law (eq. 27): τ = B⁻¹[e/k + σ/(k∘T) + V̇_d + AV].
 #[inline]
-pub fn synergetic_law(dynamics: &Dynamics, v: [f64; 2], e: [f64; 2], sigma: [f64; 2], v_d_dot: [f64; 2], gains: &GainSet) -> [f64; 2] {
+pub fn synergetic_law(
+    dynamics: &Dynamics,
+    v: [f64; 2],
+    e: [f64; 2],
+    sigma: [f64; 2],
+    v_d_dot: [f64; 2],
+    gains: &GainSet,
+) -> [f64; 2] {
     let (k, t) = (gains.k(), gains.t());
     let accel = [
         e[0] / k[0] + sigma[0] / (k[0] * t[0]) + v_d_dot[0],
@@ -166,7 +184,10 @@ impl Controller {
             dt: scenario.dt_s,
             macro_variable: MacroVariable::default(),
             pending_bumpless: None,
-            reference_scale: [if scale[0] > 0.0 { scale[0] } else { 1.0 }, if scale[1] > 0.0 { scale[1] } else { 1.0 }],
+            reference_scale: [
+                if scale[0] > 0.0 { scale[0] } else { 1.0 },
+                if scale[1] > 0.0 { scale[1] } else { 1.0 },
+            ],
         })
     }
 
@@ -229,7 +250,10 @@ impl Controller {
                 // ṡ = kė + e = −η sign(s), with η = k∘r/T so that from an error of the size of
                 // the reference it reaches as fast as the synergetic law starts.
                 let t_ = self.gains.t();
-                let eta = [k[0] * self.reference_scale[0] / t_[0], k[1] * self.reference_scale[1] / t_[1]];
+                let eta = [
+                    k[0] * self.reference_scale[0] / t_[0],
+                    k[1] * self.reference_scale[1] / t_[1],
+                ];
                 let accel = [
                     v_d_dot[0] + (e[0] + eta[0] * sign(sigma[0])) / k[0],
                     v_d_dot[1] + (e[1] + eta[1] * sign(sigma[1])) / k[1],
@@ -238,13 +262,26 @@ impl Controller {
             }
         };
         self.macro_variable.advance(self.dt, e);
-        ControlOutput { tau, sigma, e, v_d, lyapunov: lyapunov(sigma), gains: self.gains }
+        ControlOutput {
+            tau,
+            sigma,
+            e,
+            v_d,
+            lyapunov: lyapunov(sigma),
+            gains: self.gains,
+        }
     }
 
     /// σ_{k+1} = e^{−h/T}σ_k on the sampled nominal model: the period's ZOH-RK4 map, inverted
     /// for τ by Newton's method with the Jacobian h·B, which converges in a few iterations
     /// because the map is affine in τ up to O(h²).
-    fn discrete_synergetic(&self, step: u64, state: &RobotState, e: [f64; 2], sigma: [f64; 2]) -> [f64; 2] {
+    fn discrete_synergetic(
+        &self,
+        step: u64,
+        state: &RobotState,
+        e: [f64; 2],
+        sigma: [f64; 2],
+    ) -> [f64; 2] {
         let h = self.dt;
         let (k, t_) = (self.gains.k(), self.gains.t());
         let t = step as f64 * h;
@@ -261,8 +298,14 @@ impl Controller {
         let target = [v_d_next[0] - e_next[0], v_d_next[1] - e_next[1]];
         let dynamics = Dynamics::at(&self.params, Steering::new(state.q[3]), state.v[1]);
         let hb = dynamics.input_gain();
-        let hb = plant::Mat2([[h * hb.0[0][0], h * hb.0[0][1]], [h * hb.0[1][0], h * hb.0[1][1]]]);
-        let mut tau = dynamics.torque_for([(target[0] - state.v[0]) / h, (target[1] - state.v[1]) / h], state.v);
+        let hb = plant::Mat2([
+            [h * hb.0[0][0], h * hb.0[0][1]],
+            [h * hb.0[1][0], h * hb.0[1][1]],
+        ]);
+        let mut tau = dynamics.torque_for(
+            [(target[0] - state.v[0]) / h, (target[1] - state.v[1]) / h],
+            state.v,
+        );
         for _ in 0..6 {
             let reached = integrate_zoh(&self.params, state, tau, t, h, |_| [0.0; 2]).v;
             let residual = [target[0] - reached[0], target[1] - reached[1]];
@@ -299,10 +342,16 @@ mod tests {
 
     #[test]
     fn sc_refuses_t_below_half_h_with_a_hint() {
-        let err = validate_gains(LawKind::Sc, &GainSet::new(10.0, 10.0, 0.0002, 0.1), 1e-3).unwrap_err();
+        let err =
+            validate_gains(LawKind::Sc, &GainSet::new(10.0, 10.0, 0.0002, 0.1), 1e-3).unwrap_err();
         assert_eq!(err.field, "t1");
         assert!(err.reason.contains("sc-discrete"), "{err}");
-        assert!(validate_gains(LawKind::ScDiscrete, &GainSet::new(10.0, 10.0, 0.0002, 0.1), 1e-3).is_ok());
+        assert!(validate_gains(
+            LawKind::ScDiscrete,
+            &GainSet::new(10.0, 10.0, 0.0002, 0.1),
+            1e-3
+        )
+        .is_ok());
         for bad in [f64::NAN, f64::INFINITY, 0.0, -1.0] {
             for law in LawKind::ALL {
                 assert!(validate_gains(law, &GainSet::new(10.0, bad, 0.1, 0.1), 1e-3).is_err());
@@ -312,24 +361,35 @@ mod tests {
 
     #[test]
     fn refused_gains_leave_the_old_set_in_place() {
-        let mut c = Controller::new(LawKind::Sc, GainSet::new(10.0, 10.0, 0.1, 0.1), &slalom()).unwrap();
-        assert!(c.set_gains(GainSet::new(10.0, f64::NAN, 0.1, 0.1), true).is_err());
+        let mut c =
+            Controller::new(LawKind::Sc, GainSet::new(10.0, 10.0, 0.1, 0.1), &slalom()).unwrap();
+        assert!(c
+            .set_gains(GainSet::new(10.0, f64::NAN, 0.1, 0.1), true)
+            .is_err());
         assert_eq!(c.gains(), GainSet::new(10.0, 10.0, 0.1, 0.1));
     }
 
     #[test]
     fn bumpless_handover_keeps_sigma_continuous() {
         let scenario = slalom();
-        let mut c = Controller::new(LawKind::Sc, GainSet::new(10.0, 10.0, 0.1, 0.1), &scenario).unwrap();
-        let state = RobotState { q: [0.0, 0.0, 0.0, 0.1, 0.0], v: [0.4, 0.2] };
+        let mut c =
+            Controller::new(LawKind::Sc, GainSet::new(10.0, 10.0, 0.1, 0.1), &scenario).unwrap();
+        let state = RobotState {
+            q: [0.0, 0.0, 0.0, 0.1, 0.0],
+            v: [0.4, 0.2],
+        };
         c.compute(0, &state);
         // What σ would be at step 1 with the old gains.
         let mut probe = c.clone();
         let sigma_old = probe.compute(1, &state).sigma;
-        c.set_gains(GainSet::new(50.0, 3.0, 0.05, 0.2), true).unwrap();
+        c.set_gains(GainSet::new(50.0, 3.0, 0.05, 0.2), true)
+            .unwrap();
         let sigma_new = c.compute(1, &state).sigma;
         for i in 0..2 {
-            assert!((sigma_old[i] - sigma_new[i]).abs() < 1e-12, "{sigma_old:?} vs {sigma_new:?}");
+            assert!(
+                (sigma_old[i] - sigma_new[i]).abs() < 1e-12,
+                "{sigma_old:?} vs {sigma_new:?}"
+            );
         }
     }
 

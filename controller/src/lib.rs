@@ -4,4 +4,6 @@
 
 pub mod law;
 
-pub use law::{lyapunov, synergetic_law, validate_gains, ControlOutput, Controller, LawKind, MacroVariable};
+pub use law::{
+    lyapunov, synergetic_law, validate_gains, ControlOutput, Controller, LawKind, MacroVariable,
+};

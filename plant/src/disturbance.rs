@@ -16,7 +16,10 @@ pub struct Disturbance {
 
 impl Disturbance {
     pub fn new(terms: &[DisturbanceSpec]) -> Self {
-        Self { terms: terms.to_vec(), held_noise: [0.0; 2] }
+        Self {
+            terms: terms.to_vec(),
+            held_noise: [0.0; 2],
+        }
     }
 
     pub fn none() -> Self {
@@ -53,21 +56,33 @@ impl Disturbance {
                     let (s, c) = (PI * t).sin_cos();
                     [gain[0] * s, gain[1] * c]
                 }
-                DisturbanceSpec::Step { at_s, value, until_s } => {
+                DisturbanceSpec::Step {
+                    at_s,
+                    value,
+                    until_s,
+                } => {
                     if t >= at_s && until_s.is_none_or(|u| t < u) {
                         value
                     } else {
                         [0.0; 2]
                     }
                 }
-                DisturbanceSpec::Impulse { at_s, duration_s, value } => {
+                DisturbanceSpec::Impulse {
+                    at_s,
+                    duration_s,
+                    value,
+                } => {
                     if t >= at_s && t < at_s + duration_s {
                         value
                     } else {
                         [0.0; 2]
                     }
                 }
-                DisturbanceSpec::Ramp { at_s, slope, until_s } => {
+                DisturbanceSpec::Ramp {
+                    at_s,
+                    slope,
+                    until_s,
+                } => {
                     let end = until_s.unwrap_or(f64::INFINITY);
                     if t >= at_s {
                         let dt = t.min(end) - at_s;
@@ -103,9 +118,21 @@ mod tests {
     #[test]
     fn steps_impulses_and_ramps_switch_on_and_off() {
         let d = Disturbance::new(&[
-            DisturbanceSpec::Step { at_s: 1.0, value: [2.0, 0.0], until_s: Some(2.0) },
-            DisturbanceSpec::Impulse { at_s: 3.0, duration_s: 0.1, value: [0.0, 5.0] },
-            DisturbanceSpec::Ramp { at_s: 4.0, slope: [1.0, -1.0], until_s: None },
+            DisturbanceSpec::Step {
+                at_s: 1.0,
+                value: [2.0, 0.0],
+                until_s: Some(2.0),
+            },
+            DisturbanceSpec::Impulse {
+                at_s: 3.0,
+                duration_s: 0.1,
+                value: [0.0, 5.0],
+            },
+            DisturbanceSpec::Ramp {
+                at_s: 4.0,
+                slope: [1.0, -1.0],
+                until_s: None,
+            },
         ]);
         assert_eq!(d.at(0.5), [0.0, 0.0]);
         assert_eq!(d.at(1.5), [2.0, 0.0]);
@@ -117,7 +144,10 @@ mod tests {
 
     #[test]
     fn noise_is_reproducible_and_has_the_right_spread() {
-        let spec = [DisturbanceSpec::Noise { std: [0.5, 0.0], seed: 7 }];
+        let spec = [DisturbanceSpec::Noise {
+            std: [0.5, 0.0],
+            seed: 7,
+        }];
         let mut a = Disturbance::new(&spec);
         let mut b = Disturbance::new(&spec);
         let n = 20_000u64;

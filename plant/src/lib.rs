@@ -55,7 +55,10 @@ impl Plant {
             disturbance,
             dt: scenario.dt_s,
             step: 0,
-            state: RobotState { q: scenario.initial.q, v: scenario.initial.v },
+            state: RobotState {
+                q: scenario.initial.q,
+                v: scenario.initial.v,
+            },
         }
     }
 
@@ -82,7 +85,12 @@ impl Plant {
 
     pub fn sample(&self) -> PlantSample {
         let t_s = self.time();
-        PlantSample { step: self.step, t_s, state: self.state, d: self.disturbance.at(t_s) }
+        PlantSample {
+            step: self.step,
+            t_s,
+            state: self.state,
+            d: self.disturbance.at(t_s),
+        }
     }
 
     /// The torque the actuators can produce (the optional torque limit).
@@ -101,25 +109,40 @@ impl Plant {
     pub fn step(&mut self, tau: [f64; 2]) -> Result<(), PlantStop> {
         let t0 = self.time();
         if !(tau[0].is_finite() && tau[1].is_finite()) {
-            return Err(PlantStop::Diverged { t_s: t0, reason: format!("non-finite torque {tau:?} refused") });
+            return Err(PlantStop::Diverged {
+                t_s: t0,
+                reason: format!("non-finite torque {tau:?} refused"),
+            });
         }
         let tau = self.saturate(tau);
         let disturbance = &self.disturbance;
-        let mut next = integrate_zoh(&self.params, &self.state, tau, t0, self.dt, |t| disturbance.at(t));
+        let mut next = integrate_zoh(&self.params, &self.state, tau, t0, self.dt, |t| {
+            disturbance.at(t)
+        });
         self.apply_steering_limit(&mut next);
         let t1 = (self.step + 1) as f64 * self.dt;
         if !next.is_finite() {
-            return Err(PlantStop::Diverged { t_s: t1, reason: "the state became non-finite".into() });
+            return Err(PlantStop::Diverged {
+                t_s: t1,
+                reason: "the state became non-finite".into(),
+            });
         }
         let speed_limit = self.options.divergence_speed;
         if next.v[0].abs() > speed_limit || next.v[1].abs() > speed_limit {
             return Err(PlantStop::Diverged {
                 t_s: t1,
-                reason: format!("velocity {:?} exceeds divergence_speed = {speed_limit}", next.v),
+                reason: format!(
+                    "velocity {:?} exceeds divergence_speed = {speed_limit}",
+                    next.v
+                ),
             });
         }
         if distance_to_singularity(next.q[3]) < self.options.singularity_margin {
-            return Err(PlantStop::Singular { t_s: t1, psi: next.q[3], margin: self.options.singularity_margin });
+            return Err(PlantStop::Singular {
+                t_s: t1,
+                psi: next.q[3],
+                margin: self.options.singularity_margin,
+            });
         }
         self.state = next;
         self.step += 1;

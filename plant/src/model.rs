@@ -46,15 +46,24 @@ impl Mat2 {
     #[inline]
     pub fn mul_vec(&self, x: [f64; 2]) -> [f64; 2] {
         let m = &self.0;
-        [m[0][0] * x[0] + m[0][1] * x[1], m[1][0] * x[0] + m[1][1] * x[1]]
+        [
+            m[0][0] * x[0] + m[0][1] * x[1],
+            m[1][0] * x[0] + m[1][1] * x[1],
+        ]
     }
 
     #[inline]
     pub fn mul(&self, other: &Mat2) -> Mat2 {
         let (a, b) = (&self.0, &other.0);
         Mat2([
-            [a[0][0] * b[0][0] + a[0][1] * b[1][0], a[0][0] * b[0][1] + a[0][1] * b[1][1]],
-            [a[1][0] * b[0][0] + a[1][1] * b[1][0], a[1][0] * b[0][1] + a[1][1] * b[1][1]],
+            [
+                a[0][0] * b[0][0] + a[0][1] * b[1][0],
+                a[0][0] * b[0][1] + a[0][1] * b[1][1],
+            ],
+            [
+                a[1][0] * b[0][0] + a[1][1] * b[1][0],
+                a[1][0] * b[0][1] + a[1][1] * b[1][1],
+            ],
         ])
     }
 
@@ -69,14 +78,20 @@ impl Mat2 {
     pub fn solve(&self, b: [f64; 2]) -> [f64; 2] {
         let m = &self.0;
         let det = self.determinant();
-        [(m[1][1] * b[0] - m[0][1] * b[1]) / det, (m[0][0] * b[1] - m[1][0] * b[0]) / det]
+        [
+            (m[1][1] * b[0] - m[0][1] * b[1]) / det,
+            (m[0][0] * b[1] - m[1][0] * b[0]) / det,
+        ]
     }
 
     #[inline]
     pub fn inverse(&self) -> Mat2 {
         let m = &self.0;
         let inv = 1.0 / self.determinant();
-        Mat2([[m[1][1] * inv, -m[0][1] * inv], [-m[1][0] * inv, m[0][0] * inv]])
+        Mat2([
+            [m[1][1] * inv, -m[0][1] * inv],
+            [-m[1][0] * inv, m[0][0] * inv],
+        ])
     }
 }
 
@@ -93,7 +108,11 @@ impl Steering {
     pub fn new(psi: f64) -> Self {
         let (sin, cos) = psi.sin_cos();
         let sec = 1.0 / cos;
-        Self { sin, tan: sin * sec, sec2: sec * sec }
+        Self {
+            sin,
+            tan: sin * sec,
+            sec2: sec * sec,
+        }
     }
 }
 
@@ -118,7 +137,10 @@ impl Dynamics {
         let iw2 = 2.0 * p.inertia_wheel;
         let m12 = iw2 * tan / d;
         let inertia = Mat2([
-            [p.mass + p.inertia_body * tan * tan / (d * d) + 8.0 * p.inertia_wheel / (a * a), m12],
+            [
+                p.mass + p.inertia_body * tan * tan / (d * d) + 8.0 * p.inertia_wheel / (a * a),
+                m12,
+            ],
             [m12, iw2],
         ]);
         let coriolis = Mat2([
@@ -127,7 +149,11 @@ impl Dynamics {
         ]);
         // The 1/a term is the paper's (dimensionally odd), kept as written (DESIGN.md §2).
         let input = [1.0 + 1.0 / a + sin * sin, 1.0];
-        Self { inertia, coriolis, input }
+        Self {
+            inertia,
+            coriolis,
+            input,
+        }
     }
 
     /// A = M⁻¹V_m (eq. 14).
@@ -161,7 +187,10 @@ impl Dynamics {
     pub fn torque_for(&self, accel: [f64; 2], v: [f64; 2]) -> [f64; 2] {
         let ma = self.inertia.mul_vec(accel);
         let c = self.coriolis.mul_vec(v);
-        [(ma[0] + c[0]) / self.input[0], (ma[1] + c[1]) / self.input[1]]
+        [
+            (ma[0] + c[0]) / self.input[0],
+            (ma[1] + c[1]) / self.input[1],
+        ]
     }
 }
 
@@ -192,13 +221,24 @@ impl RobotState {
 
 /// q̇ = S(q)V (eq. 1, with the columns of DESIGN.md §8) and V̇ from eq. 14.
 #[inline]
-pub fn state_derivative(p: &RobotParameters, s: &RobotState, tau: [f64; 2], d: [f64; 2]) -> RobotState {
+pub fn state_derivative(
+    p: &RobotParameters,
+    s: &RobotState,
+    tau: [f64; 2],
+    d: [f64; 2],
+) -> RobotState {
     let steering = Steering::new(s.q[3]);
     let (sin_theta, cos_theta) = s.q[2].sin_cos();
     let v = s.v[0];
     let dynamics = Dynamics::at(p, steering, s.v[1]);
     RobotState {
-        q: [v * cos_theta, v * sin_theta, v * steering.tan / p.wheelbase, s.v[1], v / p.wheel_radius],
+        q: [
+            v * cos_theta,
+            v * sin_theta,
+            v * steering.tan / p.wheelbase,
+            s.v[1],
+            v / p.wheel_radius,
+        ],
         v: dynamics.acceleration(s.v, tau, d),
     }
 }
@@ -278,7 +318,10 @@ mod tests {
         // after one period is known in closed form.
         let p = RobotParameters::default();
         let psi = 0.3;
-        let start = RobotState { q: [0.0, 0.0, 0.0, psi, 0.0], v: [1.0, 0.0] };
+        let start = RobotState {
+            q: [0.0, 0.0, 0.0, psi, 0.0],
+            v: [1.0, 0.0],
+        };
         let h = 0.01;
         let end = integrate_zoh(&p, &start, [0.0; 2], 0.0, h, |_| [0.0; 2]);
         let omega = psi.tan() / p.wheelbase;

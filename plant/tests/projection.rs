@@ -12,7 +12,13 @@ type M52 = SMatrix<f64, 5, 2>;
 fn s_matrix(p: &RobotParameters, q: &[f64; 5]) -> M52 {
     let (th, psi) = (q[2], q[3]);
     M52::from_columns(&[
-        SVector::<f64, 5>::from([th.cos(), th.sin(), psi.tan() / p.wheelbase, 0.0, 1.0 / p.wheel_radius]),
+        SVector::<f64, 5>::from([
+            th.cos(),
+            th.sin(),
+            psi.tan() / p.wheelbase,
+            0.0,
+            1.0 / p.wheel_radius,
+        ]),
         SVector::<f64, 5>::from([0.0, 0.0, 0.0, 1.0, 0.0]),
     ])
 }
@@ -27,7 +33,13 @@ fn s_dot(p: &RobotParameters, q: &[f64; 5], v: &[f64; 2]) -> M52 {
     let (th, psi) = (q[2], q[3]);
     let sec2 = 1.0 / psi.cos().powi(2);
     M52::from_columns(&[
-        SVector::<f64, 5>::from([-th.sin() * qd[2], th.cos() * qd[2], sec2 * qd[3] / p.wheelbase, 0.0, 0.0]),
+        SVector::<f64, 5>::from([
+            -th.sin() * qd[2],
+            th.cos() * qd[2],
+            sec2 * qd[3] / p.wheelbase,
+            0.0,
+            0.0,
+        ]),
         SVector::<f64, 5>::zeros(),
     ])
 }
@@ -93,8 +105,15 @@ fn closed_forms_match_the_projection_at_random_states() {
                 // Entries that vanish analytically come out as rounding noise numerically.
                 let scale = m.norm().max(1.0);
                 let check = |num: f64, cf: f64, what: &str| {
-                    let err = if cf == 0.0 { num.abs() / scale } else { relative_error(num, cf) };
-                    assert!(err < 1e-9, "{what}[{i}][{j}] at q={q:?} v={v:?}: numeric {num} closed {cf}");
+                    let err = if cf == 0.0 {
+                        num.abs() / scale
+                    } else {
+                        relative_error(num, cf)
+                    };
+                    assert!(
+                        err < 1e-9,
+                        "{what}[{i}][{j}] at q={q:?} v={v:?}: numeric {num} closed {cf}"
+                    );
                 };
                 check(m[(i, j)], closed.inertia.0[i][j], "M");
                 check(vm[(i, j)], closed.coriolis.0[i][j], "V_m");
@@ -121,5 +140,9 @@ fn s_dot_agrees_with_a_finite_difference() {
     };
     let fd = (shift(1.0) - shift(-1.0)) / (2.0 * eps);
     let sd = s_dot(&p, &q, &v);
-    assert!((fd - sd).norm() < 1e-7 * sd.norm().max(1.0), "{}", (fd - sd).norm());
+    assert!(
+        (fd - sd).norm() < 1e-7 * sd.norm().max(1.0),
+        "{}",
+        (fd - sd).norm()
+    );
 }

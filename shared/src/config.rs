@@ -26,7 +26,11 @@ impl fmt::Display for ConfigError {
 }
 
 impl ConfigError {
-    pub fn new(file: impl Into<String>, field: impl Into<String>, reason: impl Into<String>) -> Self {
+    pub fn new(
+        file: impl Into<String>,
+        field: impl Into<String>,
+        reason: impl Into<String>,
+    ) -> Self {
         Self {
             file: file.into(),
             field: field.into(),
@@ -69,11 +73,20 @@ impl FieldError {
 /// A value every physical parameter must satisfy: finite and strictly positive.
 pub fn require_positive(field: &str, value: f64) -> Result<(), FieldError> {
     if value.is_nan() {
-        Err(FieldError::new(field, "is NaN; it must be a finite number > 0"))
+        Err(FieldError::new(
+            field,
+            "is NaN; it must be a finite number > 0",
+        ))
     } else if value.is_infinite() {
-        Err(FieldError::new(field, format!("is {value}; it must be finite and > 0")))
+        Err(FieldError::new(
+            field,
+            format!("is {value}; it must be finite and > 0"),
+        ))
     } else if value <= 0.0 {
-        Err(FieldError::new(field, format!("is {value}; it must be > 0")))
+        Err(FieldError::new(
+            field,
+            format!("is {value}; it must be > 0"),
+        ))
     } else {
         Ok(())
     }
@@ -84,7 +97,10 @@ pub fn require_finite(field: &str, value: f64) -> Result<(), FieldError> {
     if value.is_finite() {
         Ok(())
     } else {
-        Err(FieldError::new(field, format!("is {value}; it must be a finite number")))
+        Err(FieldError::new(
+            field,
+            format!("is {value}; it must be a finite number"),
+        ))
     }
 }
 
@@ -92,7 +108,10 @@ pub fn require_finite(field: &str, value: f64) -> Result<(), FieldError> {
 pub fn require_non_negative(field: &str, value: f64) -> Result<(), FieldError> {
     require_finite(field, value)?;
     if value < 0.0 {
-        return Err(FieldError::new(field, format!("is {value}; it must be >= 0")));
+        return Err(FieldError::new(
+            field,
+            format!("is {value}; it must be >= 0"),
+        ));
     }
     Ok(())
 }
@@ -103,7 +122,7 @@ pub fn parse_toml<T: DeserializeOwned>(file: &str, text: &str) -> Result<T, Conf
     serde_path_to_error::deserialize(deserializer).map_err(|err| {
         let field = err.path().to_string();
         let field = if field == "." { String::new() } else { field };
-        let reason = first_line(&err.inner().message().to_string());
+        let reason = first_line(err.inner().message());
         let location = err
             .inner()
             .span()
@@ -170,7 +189,10 @@ mod tests {
 
     #[test]
     fn positivity_refuses_nan_inf_zero_negative() {
-        assert!(require_positive("k1", f64::NAN).unwrap_err().reason.contains("NaN"));
+        assert!(require_positive("k1", f64::NAN)
+            .unwrap_err()
+            .reason
+            .contains("NaN"));
         assert!(require_positive("k1", f64::INFINITY).is_err());
         assert!(require_positive("k1", 0.0).is_err());
         assert!(require_positive("k1", -1.0).is_err());

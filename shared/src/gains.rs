@@ -53,7 +53,10 @@ impl GainSet {
         if parts.len() != 4 {
             return Err(FieldError::new(
                 "gains",
-                format!("expected four comma-separated numbers k1,k2,t1,t2, got {}", parts.len()),
+                format!(
+                    "expected four comma-separated numbers k1,k2,t1,t2, got {}",
+                    parts.len()
+                ),
             ));
         }
         let mut values = [0.0; 4];
@@ -76,7 +79,11 @@ impl Default for GainSet {
 
 impl std::fmt::Display for GainSet {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "k1={} k2={} T1={} T2={}", self.k1, self.k2, self.t1, self.t2)
+        write!(
+            f,
+            "k1={} k2={} T1={} T2={}",
+            self.k1, self.k2, self.t1, self.t2
+        )
     }
 }
 
@@ -123,7 +130,11 @@ mod tests {
 
     #[test]
     fn parses_a_gain_file_with_integers_and_source() {
-        let file = GainFile::parse("g.toml", "k1 = 455\nk2 = 497\nt1 = 0.004\nt2 = 0.003\nsource = \"gwo-ise\"\n").unwrap();
+        let file = GainFile::parse(
+            "g.toml",
+            "k1 = 455\nk2 = 497\nt1 = 0.004\nt2 = 0.003\nsource = \"gwo-ise\"\n",
+        )
+        .unwrap();
         assert_eq!(file.gains(), GainSet::PAPER_DEFAULT);
         assert_eq!(file.source.as_deref(), Some("gwo-ise"));
     }
@@ -142,13 +153,20 @@ mod tests {
             assert_eq!(err.file, "g.toml");
             assert_eq!(err.field, field, "{err}");
         }
-        let err = GainFile::parse("g.toml", "k1 = 1.0\nk2 = 1.0\nt1 = 0.1\nt2 = 0.1\nkp = 3.0\n").unwrap_err();
+        let err = GainFile::parse(
+            "g.toml",
+            "k1 = 1.0\nk2 = 1.0\nt1 = 0.1\nt2 = 0.1\nkp = 3.0\n",
+        )
+        .unwrap_err();
         assert!(err.reason.contains("kp"), "{err}");
     }
 
     #[test]
     fn parses_a_command_line_list() {
-        assert_eq!(GainSet::parse_list("455, 497,0.004,0.003").unwrap(), GainSet::PAPER_DEFAULT);
+        assert_eq!(
+            GainSet::parse_list("455, 497,0.004,0.003").unwrap(),
+            GainSet::PAPER_DEFAULT
+        );
         assert_eq!(GainSet::parse_list("1,2,3").unwrap_err().field, "gains");
         assert_eq!(GainSet::parse_list("1,2,x,4").unwrap_err().field, "t1");
         assert_eq!(GainSet::parse_list("1,2,3,-4").unwrap_err().field, "t2");
@@ -156,7 +174,13 @@ mod tests {
 
     #[test]
     fn round_trips_through_toml() {
-        let file = GainFile { k1: 1.5, k2: 2.0, t1: 0.01, t2: 0.02, source: Some("gwo-iae".into()) };
+        let file = GainFile {
+            k1: 1.5,
+            k2: 2.0,
+            t1: 0.01,
+            t2: 0.02,
+            source: Some("gwo-iae".into()),
+        };
         assert_eq!(GainFile::parse("x", &file.to_toml()).unwrap(), file);
     }
 }

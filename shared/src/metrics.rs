@@ -52,7 +52,12 @@ pub enum Criterion {
 }
 
 impl Criterion {
-    pub const ALL: [Criterion; 4] = [Criterion::Ise, Criterion::Itse, Criterion::Iae, Criterion::Itae];
+    pub const ALL: [Criterion; 4] = [
+        Criterion::Ise,
+        Criterion::Itse,
+        Criterion::Iae,
+        Criterion::Itae,
+    ];
 
     pub fn name(&self) -> &'static str {
         match self {
@@ -212,8 +217,16 @@ impl MetricsAccumulator {
     ) -> Self {
         Self {
             channels: [
-                ChannelAccumulator::new(reference_scale[0], constant_reference[0], initial_output[0]),
-                ChannelAccumulator::new(reference_scale[1], constant_reference[1], initial_output[1]),
+                ChannelAccumulator::new(
+                    reference_scale[0],
+                    constant_reference[0],
+                    initial_output[0],
+                ),
+                ChannelAccumulator::new(
+                    reference_scale[1],
+                    constant_reference[1],
+                    initial_output[1],
+                ),
             ],
             prev: None,
             prev_tau: None,

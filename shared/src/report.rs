@@ -133,9 +133,16 @@ impl Report {
     fn metrics_are_finite(&self) -> bool {
         let m = &self.metrics;
         [m.v, m.psi_dot].iter().all(|c| {
-            [c.mean_abs_error, c.max_abs_error, c.ise, c.itse, c.iae, c.itae]
-                .iter()
-                .all(|v| v.is_finite())
+            [
+                c.mean_abs_error,
+                c.max_abs_error,
+                c.ise,
+                c.itse,
+                c.iae,
+                c.itae,
+            ]
+            .iter()
+            .all(|v| v.is_finite())
         })
     }
 }

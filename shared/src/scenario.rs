@@ -13,9 +13,15 @@ use std::path::Path;
 /// The scenarios shipped with the product, by name.
 pub const BUILTIN_SCENARIOS: [(&str, &str); 4] = [
     ("paper", include_str!("../scenarios/paper.toml")),
-    ("paper-disturbed", include_str!("../scenarios/paper-disturbed.toml")),
+    (
+        "paper-disturbed",
+        include_str!("../scenarios/paper-disturbed.toml"),
+    ),
     ("slalom", include_str!("../scenarios/slalom.toml")),
-    ("slalom-disturbed", include_str!("../scenarios/slalom-disturbed.toml")),
+    (
+        "slalom-disturbed",
+        include_str!("../scenarios/slalom-disturbed.toml"),
+    ),
 ];
 
 /// A reference or disturbance signal of time.
@@ -40,7 +46,12 @@ impl Signal {
     pub fn value(&self, t: f64) -> f64 {
         match *self {
             Signal::Constant { value } => value,
-            Signal::Cosine { amplitude, omega, phase, offset } => offset + amplitude * (omega * t + phase).cos(),
+            Signal::Cosine {
+                amplitude,
+                omega,
+                phase,
+                offset,
+            } => offset + amplitude * (omega * t + phase).cos(),
         }
     }
 
@@ -48,7 +59,12 @@ impl Signal {
     pub fn derivative(&self, t: f64) -> f64 {
         match *self {
             Signal::Constant { .. } => 0.0,
-            Signal::Cosine { amplitude, omega, phase, .. } => -amplitude * omega * (omega * t + phase).sin(),
+            Signal::Cosine {
+                amplitude,
+                omega,
+                phase,
+                ..
+            } => -amplitude * omega * (omega * t + phase).sin(),
         }
     }
 
@@ -56,7 +72,9 @@ impl Signal {
     pub fn scale(&self) -> f64 {
         match *self {
             Signal::Constant { value } => value.abs(),
-            Signal::Cosine { amplitude, offset, .. } => offset.abs() + amplitude.abs(),
+            Signal::Cosine {
+                amplitude, offset, ..
+            } => offset.abs() + amplitude.abs(),
         }
     }
 
@@ -70,7 +88,12 @@ impl Signal {
     fn validate(&self) -> Result<(), FieldError> {
         match *self {
             Signal::Constant { value } => require_finite("value", value),
-            Signal::Cosine { amplitude, omega, phase, offset } => {
+            Signal::Cosine {
+                amplitude,
+                omega,
+                phase,
+                offset,
+            } => {
                 require_finite("amplitude", amplitude)?;
                 require_finite("omega", omega)?;
                 require_finite("phase", phase)?;
@@ -185,7 +208,11 @@ pub enum DisturbanceSpec {
         until_s: Option<f64>,
     },
     /// A rectangular pulse of `value` over [at_s, at_s + duration_s).
-    Impulse { at_s: f64, duration_s: f64, value: [f64; 2] },
+    Impulse {
+        at_s: f64,
+        duration_s: f64,
+        value: [f64; 2],
+    },
     /// d = slope · (t − at_s) for t ≥ at_s (until until_s, if given).
     Ramp {
         at_s: f64,
@@ -219,17 +246,29 @@ impl DisturbanceSpec {
         };
         match *self {
             DisturbanceSpec::Paper { gain } => pair("gain", gain),
-            DisturbanceSpec::Step { at_s, value, until_s } => {
+            DisturbanceSpec::Step {
+                at_s,
+                value,
+                until_s,
+            } => {
                 time("at_s", at_s)?;
                 pair("value", value)?;
                 check_until(at_s, until_s)
             }
-            DisturbanceSpec::Impulse { at_s, duration_s, value } => {
+            DisturbanceSpec::Impulse {
+                at_s,
+                duration_s,
+                value,
+            } => {
                 time("at_s", at_s)?;
                 require_positive("duration_s", duration_s)?;
                 pair("value", value)
             }
-            DisturbanceSpec::Ramp { at_s, slope, until_s } => {
+            DisturbanceSpec::Ramp {
+                at_s,
+                slope,
+                until_s,
+            } => {
                 time("at_s", at_s)?;
                 pair("slope", slope)?;
                 check_until(at_s, until_s)
@@ -246,7 +285,10 @@ fn check_until(at_s: f64, until_s: Option<f64>) -> Result<(), FieldError> {
     if let Some(until) = until_s {
         require_finite("until_s", until)?;
         if until <= at_s {
-            return Err(FieldError::new("until_s", format!("is {until} s; it must be after at_s = {at_s} s")));
+            return Err(FieldError::new(
+                "until_s",
+                format!("is {until} s; it must be after at_s = {at_s} s"),
+            ));
         }
     }
     Ok(())
@@ -310,7 +352,10 @@ impl Scenario {
         Err(ConfigError::new(
             name_or_path,
             "scenario",
-            format!("no such scenario or file; built-in scenarios: {}", names.join(", ")),
+            format!(
+                "no such scenario or file; built-in scenarios: {}",
+                names.join(", ")
+            ),
         ))
     }
 
@@ -325,7 +370,10 @@ impl Scenario {
         if self.dt_s > self.duration_s {
             return Err(FieldError::new("dt_s", "is longer than duration_s"));
         }
-        self.reference.v.validate().map_err(|e| e.within("reference.v"))?;
+        self.reference
+            .v
+            .validate()
+            .map_err(|e| e.within("reference.v"))?;
         self.reference
             .psi_dot
             .validate()
@@ -357,7 +405,10 @@ mod tests {
         assert!((slalom.reference.value(0.3)[1] - (0.6f64).cos()).abs() < 1e-15);
         assert!(slalom.disturbance.is_empty());
         let disturbed = Scenario::resolve("slalom-disturbed").unwrap();
-        assert_eq!(disturbed.disturbance, vec![DisturbanceSpec::Paper { gain: [1.0, 1.0] }]);
+        assert_eq!(
+            disturbed.disturbance,
+            vec![DisturbanceSpec::Paper { gain: [1.0, 1.0] }]
+        );
         let paper = Scenario::resolve("paper").unwrap();
         assert_eq!(paper.duration_s, 1.4);
         assert_eq!(paper.reference.value(1.0), [1.0, 1.0]);
@@ -378,10 +429,17 @@ mod tests {
     fn a_path_works_where_a_name_does() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("mine.toml");
-        std::fs::write(&path, BUILTIN_SCENARIOS[2].1.replace("name = \"slalom\"", "name = \"mine\"")).unwrap();
+        std::fs::write(
+            &path,
+            BUILTIN_SCENARIOS[2]
+                .1
+                .replace("name = \"slalom\"", "name = \"mine\""),
+        )
+        .unwrap();
         let s = Scenario::resolve(path.to_str().unwrap()).unwrap();
         assert_eq!(s.name, "mine");
-        let missing = Scenario::resolve(dir.path().join("none.toml").to_str().unwrap()).unwrap_err();
+        let missing =
+            Scenario::resolve(dir.path().join("none.toml").to_str().unwrap()).unwrap_err();
         assert!(missing.reason.contains("cannot read"), "{missing}");
     }
 

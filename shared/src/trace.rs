@@ -27,9 +27,27 @@ impl TraceRow {
         let p = &self.pose;
         let g = &self.gains;
         [
-            self.t, p[0], p[1], p[2], p[3], self.v[0], self.v[1], self.v_d[0], self.v_d[1], self.e[0],
-            self.e[1], self.tau[0], self.tau[1], self.sigma[0], self.sigma[1], g[0], g[1], g[2], g[3],
-            self.d[0], self.d[1],
+            self.t,
+            p[0],
+            p[1],
+            p[2],
+            p[3],
+            self.v[0],
+            self.v[1],
+            self.v_d[0],
+            self.v_d[1],
+            self.e[0],
+            self.e[1],
+            self.tau[0],
+            self.tau[1],
+            self.sigma[0],
+            self.sigma[1],
+            g[0],
+            g[1],
+            g[2],
+            g[3],
+            self.d[0],
+            self.d[1],
         ]
     }
 
@@ -49,7 +67,10 @@ pub struct TraceWriter<W: Write> {
 impl<W: Write> TraceWriter<W> {
     pub fn new(mut out: W) -> io::Result<Self> {
         writeln!(out, "{TRACE_HEADER}")?;
-        Ok(Self { out, line: String::with_capacity(512) })
+        Ok(Self {
+            out,
+            line: String::with_capacity(512),
+        })
     }
 
     pub fn write(&mut self, row: &TraceRow) -> io::Result<()> {
@@ -63,7 +84,10 @@ impl<W: Write> TraceWriter<W> {
             if !v.is_finite() {
                 return Err(io::Error::new(
                     io::ErrorKind::InvalidData,
-                    format!("trace row at t = {} has a non-finite value in column {i}", row.t),
+                    format!(
+                        "trace row at t = {} has a non-finite value in column {i}",
+                        row.t
+                    ),
                 ));
             }
             let _ = write!(self.line, "{v}");
@@ -105,9 +129,9 @@ pub fn read_trace(text: &str) -> Result<Vec<[f64; 21]>, String> {
                 if j >= 21 {
                     return Err(format!("line {}: more than 21 columns", i + 2));
                 }
-                row[j] = field
-                    .parse()
-                    .map_err(|_| format!("line {}: column {j}: `{field}` is not a number", i + 2))?;
+                row[j] = field.parse().map_err(|_| {
+                    format!("line {}: column {j}: `{field}` is not a number", i + 2)
+                })?;
                 n = j + 1;
             }
             if n != 21 {
@@ -125,7 +149,12 @@ mod tests {
     #[test]
     fn header_has_21_columns_and_rows_round_trip() {
         assert_eq!(TRACE_HEADER.split(',').count(), 21);
-        let row = TraceRow { t: 0.001, pose: [0.1, 1.0 / 3.0, 2.0, -0.5], v: [1e-300, 2.5], ..Default::default() };
+        let row = TraceRow {
+            t: 0.001,
+            pose: [0.1, 1.0 / 3.0, 2.0, -0.5],
+            v: [1e-300, 2.5],
+            ..Default::default()
+        };
         let mut writer = TraceWriter::new(Vec::new()).unwrap();
         writer.write(&row).unwrap();
         let text = String::from_utf8(writer.finish().unwrap()).unwrap();
@@ -134,7 +163,10 @@ mod tests {
 
     #[test]
     fn non_finite_values_are_refused() {
-        let row = TraceRow { tau: [f64::NAN, 0.0], ..Default::default() };
+        let row = TraceRow {
+            tau: [f64::NAN, 0.0],
+            ..Default::default()
+        };
         let mut writer = TraceWriter::new(Vec::new()).unwrap();
         assert!(writer.write(&row).is_err());
         assert!(!row.is_finite());

@@ -6,7 +6,9 @@
 
 use controller::{Controller, LawKind};
 use plant::{Plant, PlantStop};
-use shared::{FieldError, GainSet, Metrics, MetricsAccumulator, Outcome, Scenario, Status, TraceRow};
+use shared::{
+    FieldError, GainSet, Metrics, MetricsAccumulator, Outcome, Scenario, Status, TraceRow,
+};
 
 /// Everything one run needs.
 #[derive(Debug, Clone)]
@@ -63,7 +65,11 @@ pub fn simulate(setup: &SimulationSetup) -> Result<SimulationRun, FieldError> {
     let mut plant = Plant::new(scenario);
     let cycles = scenario.cycles();
     let mut metrics = metrics_for(scenario);
-    let mut trace = Vec::with_capacity(if setup.record_trace { cycles as usize } else { 0 });
+    let mut trace = Vec::with_capacity(if setup.record_trace {
+        cycles as usize
+    } else {
+        0
+    });
     let mut outcome = Outcome {
         status: Status::Completed,
         message: format!("completed {cycles} periods"),
@@ -75,7 +81,10 @@ pub fn simulate(setup: &SimulationSetup) -> Result<SimulationRun, FieldError> {
         if !out.is_finite() {
             outcome = Outcome {
                 status: Status::Diverged,
-                message: format!("the law produced a non-finite torque at t = {:.3} s", sample.t_s),
+                message: format!(
+                    "the law produced a non-finite torque at t = {:.3} s",
+                    sample.t_s
+                ),
                 t_s: sample.t_s,
             };
             break;
@@ -89,14 +98,27 @@ pub fn simulate(setup: &SimulationSetup) -> Result<SimulationRun, FieldError> {
             break;
         }
     }
-    Ok(SimulationRun { outcome, metrics: metrics.finish(), cycles: plant.step_index(), trace })
+    Ok(SimulationRun {
+        outcome,
+        metrics: metrics.finish(),
+        cycles: plant.step_index(),
+        trace,
+    })
 }
 
 /// The report outcome for a plant that refused to go on.
 pub fn stop_outcome(stop: &PlantStop) -> Outcome {
     match stop {
-        PlantStop::Singular { t_s, .. } => Outcome { status: Status::Singular, message: stop.to_string(), t_s: *t_s },
-        PlantStop::Diverged { t_s, .. } => Outcome { status: Status::Diverged, message: stop.to_string(), t_s: *t_s },
+        PlantStop::Singular { t_s, .. } => Outcome {
+            status: Status::Singular,
+            message: stop.to_string(),
+            t_s: *t_s,
+        },
+        PlantStop::Diverged { t_s, .. } => Outcome {
+            status: Status::Diverged,
+            message: stop.to_string(),
+            t_s: *t_s,
+        },
     }
 }
 
@@ -105,7 +127,12 @@ mod tests {
     use super::*;
 
     fn setup(name: &str, law: LawKind, gains: GainSet) -> SimulationSetup {
-        SimulationSetup { scenario: Scenario::resolve(name).unwrap(), law, gains, record_trace: true }
+        SimulationSetup {
+            scenario: Scenario::resolve(name).unwrap(),
+            law,
+            gains,
+            record_trace: true,
+        }
     }
 
     /// e(t) = α e^{−t/k} + β e^{−t/T}, α = e₀T/(T − k), β = e₀ − α (DESIGN.md §4).
@@ -144,22 +171,44 @@ mod tests {
         let gains = GainSet::new(10.0, 10.0, 0.0002, 0.0002);
         assert!(simulate(&setup("slalom", LawKind::Sc, gains)).is_err());
         let run = simulate(&setup("slalom", LawKind::ScDiscrete, gains)).unwrap();
-        assert_eq!(run.outcome.status, Status::Completed, "{}", run.outcome.message);
+        assert_eq!(
+            run.outcome.status,
+            Status::Completed,
+            "{}",
+            run.outcome.message
+        );
         let last = run.trace.last().unwrap();
-        assert!(last.e[0].abs() < 1e-3 && last.e[1].abs() < 1e-2, "{:?}", last.e);
+        assert!(
+            last.e[0].abs() < 1e-3 && last.e[1].abs() < 1e-2,
+            "{:?}",
+            last.e
+        );
         assert!(run.metrics.v.max_abs_error <= 1.0 + 1e-12);
     }
 
     #[test]
     fn lyapunov_never_increases_under_sc_discrete_on_the_nominal_model() {
-        for gains in [GainSet::new(10.0, 10.0, 0.1, 0.1), GainSet::PAPER_DEFAULT, GainSet::new(2.0, 3.0, 0.0002, 0.05)] {
+        for gains in [
+            GainSet::new(10.0, 10.0, 0.1, 0.1),
+            GainSet::PAPER_DEFAULT,
+            GainSet::new(2.0, 3.0, 0.0002, 0.05),
+        ] {
             let run = simulate(&setup("slalom", LawKind::ScDiscrete, gains)).unwrap();
             assert_eq!(run.outcome.status, Status::Completed);
-            let l: Vec<f64> = run.trace.iter().map(|r| controller::lyapunov(r.sigma)).collect();
+            let l: Vec<f64> = run
+                .trace
+                .iter()
+                .map(|r| controller::lyapunov(r.sigma))
+                .collect();
             let scale = l[0];
             for (k, w) in l.windows(2).enumerate() {
                 // Rounding of σ near zero is the only allowed increase.
-                assert!(w[1] <= w[0] + 1e-24 * scale.max(1.0), "L rose at step {k} with {gains}: {} -> {}", w[0], w[1]);
+                assert!(
+                    w[1] <= w[0] + 1e-24 * scale.max(1.0),
+                    "L rose at step {k} with {gains}: {} -> {}",
+                    w[0],
+                    w[1]
+                );
             }
         }
     }
@@ -169,8 +218,17 @@ mod tests {
         let mut s = setup("paper", LawKind::Sc, GainSet::PAPER_DEFAULT);
         s.scenario.duration_s = 2.0;
         let run = simulate(&s).unwrap();
-        assert_eq!(run.outcome.status, Status::Singular, "{}", run.outcome.message);
-        assert!(run.outcome.t_s > 1.4 && run.outcome.t_s < 1.57, "{}", run.outcome.t_s);
+        assert_eq!(
+            run.outcome.status,
+            Status::Singular,
+            "{}",
+            run.outcome.message
+        );
+        assert!(
+            run.outcome.t_s > 1.4 && run.outcome.t_s < 1.57,
+            "{}",
+            run.outcome.t_s
+        );
         assert!(run.trace.iter().all(TraceRow::is_finite));
     }
 
@@ -180,14 +238,22 @@ mod tests {
         let smc = simulate(&setup("slalom", LawKind::Smc, GainSet::PAPER_DEFAULT)).unwrap();
         assert_eq!(smc.outcome.status, Status::Completed);
         for i in 0..2 {
-            let (a, b) = (sc.metrics.torque.total_variation_per_s[i], smc.metrics.torque.total_variation_per_s[i]);
+            let (a, b) = (
+                sc.metrics.torque.total_variation_per_s[i],
+                smc.metrics.torque.total_variation_per_s[i],
+            );
             assert!(b >= 10.0 * a, "channel {i}: smc {b} vs sc {a}");
         }
     }
 
     #[test]
     fn pi_baseline_tracks_the_slalom() {
-        let run = simulate(&setup("slalom", LawKind::Pi, GainSet::new(10.0, 10.0, 0.1, 0.1))).unwrap();
+        let run = simulate(&setup(
+            "slalom",
+            LawKind::Pi,
+            GainSet::new(10.0, 10.0, 0.1, 0.1),
+        ))
+        .unwrap();
         assert_eq!(run.outcome.status, Status::Completed);
         assert!(run.metrics.v.mean_abs_error < 0.1, "{:?}", run.metrics.v);
     }
