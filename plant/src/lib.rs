@@ -9,8 +9,8 @@ pub mod model;
 
 pub use disturbance::Disturbance;
 pub use model::{
-    distance_to_singularity, integrate_zoh, state_derivative, Dynamics, Mat2, RobotParameters,
-    RobotState, Steering, RK4_SUBSTEPS,
+    distance_to_singularity, integrate_zoh, state_derivative, Angle, Dynamics, Mat2,
+    ModelConstants, RobotParameters, RobotState, Steering, RK4_SUBSTEPS,
 };
 
 use shared::{PlantOptions, Scenario};

@@ -107,11 +107,102 @@ impl Steering {
     #[inline]
     pub fn new(psi: f64) -> Self {
         let (sin, cos) = psi.sin_cos();
+        Self::from_sin_cos(sin, cos)
+    }
+
+    #[inline]
+    pub fn from_sin_cos(sin: f64, cos: f64) -> Self {
         let sec = 1.0 / cos;
         Self {
             sin,
             tan: sin * sec,
             sec2: sec * sec,
+        }
+    }
+}
+
+/// An angle with its sine and cosine, so that angles close to it need no libm call.
+///
+/// Within one control period θ and ψ move by at most a few hundredths of a radian, and the
+/// 16 RK4 stages would otherwise spend most of the step in `sin`/`cos`.
+#[derive(Debug, Clone, Copy)]
+pub struct Angle {
+    pub value: f64,
+    pub sin: f64,
+    pub cos: f64,
+}
+
+impl Angle {
+    #[inline]
+    pub fn new(value: f64) -> Self {
+        let (sin, cos) = value.sin_cos();
+        Self { value, sin, cos }
+    }
+
+    /// (sin x, cos x) by the angle-addition formula from this angle, with the Taylor series of
+    /// the offset δ = x − value: for |δ| ≤ 0.1 the first omitted terms are below 1e-22, so the
+    /// result is exact to rounding; farther away it falls back to libm.
+    #[inline]
+    pub fn sin_cos_near(&self, x: f64) -> (f64, f64) {
+        let d = x - self.value;
+        if d.abs() > 0.1 {
+            return x.sin_cos();
+        }
+        let d2 = d * d;
+        const S: [f64; 5] = [
+            1.0 / 6.0,
+            1.0 / 120.0,
+            1.0 / 5040.0,
+            1.0 / 362_880.0,
+            1.0 / 39_916_800.0,
+        ];
+        const C: [f64; 6] = [
+            0.5,
+            1.0 / 24.0,
+            1.0 / 720.0,
+            1.0 / 40_320.0,
+            1.0 / 3_628_800.0,
+            1.0 / 479_001_600.0,
+        ];
+        let sin_d = d * (1.0 - d2 * (S[0] - d2 * (S[1] - d2 * (S[2] - d2 * (S[3] - d2 * S[4])))));
+        let cos_d =
+            1.0 - d2 * (C[0] - d2 * (C[1] - d2 * (C[2] - d2 * (C[3] - d2 * (C[4] - d2 * C[5])))));
+        (
+            self.sin * cos_d + self.cos * sin_d,
+            self.cos * cos_d - self.sin * sin_d,
+        )
+    }
+}
+
+/// The parameter combinations of M, V_m and N, computed once per period instead of per stage.
+#[derive(Debug, Clone, Copy)]
+pub struct ModelConstants {
+    /// m + 8 I_w / a².
+    m11: f64,
+    /// I_θ / d².
+    body_over_d2: f64,
+    /// 2 I_w / d.
+    wheel2_over_d: f64,
+    /// 2 I_w.
+    wheel2: f64,
+    /// 1 + 1/a.
+    n1: f64,
+    inv_d: f64,
+    inv_a: f64,
+}
+
+impl ModelConstants {
+    #[inline]
+    pub fn new(p: &RobotParameters) -> Self {
+        let (d, a) = (p.wheelbase, p.wheel_radius);
+        Self {
+            m11: p.mass + 8.0 * p.inertia_wheel / (a * a),
+            body_over_d2: p.inertia_body / (d * d),
+            wheel2_over_d: 2.0 * p.inertia_wheel / d,
+            wheel2: 2.0 * p.inertia_wheel,
+            n1: 1.0 + 1.0 / a,
+            inv_d: 1.0 / d,
+            inv_a: 1.0 / a,
         }
     }
 }
@@ -131,24 +222,21 @@ impl Dynamics {
     /// M, V_m and N at steering angle ψ and steering velocity ψ̇.
     #[inline]
     pub fn at(p: &RobotParameters, steering: Steering, psi_dot: f64) -> Self {
+        Self::with_constants(&ModelConstants::new(p), steering, psi_dot)
+    }
+
+    /// As [`Dynamics::at`], with the parameter combinations precomputed.
+    #[inline]
+    pub fn with_constants(c: &ModelConstants, steering: Steering, psi_dot: f64) -> Self {
         let Steering { sin, tan, sec2 } = steering;
-        let d = p.wheelbase;
-        let a = p.wheel_radius;
-        let iw2 = 2.0 * p.inertia_wheel;
-        let m12 = iw2 * tan / d;
-        let inertia = Mat2([
-            [
-                p.mass + p.inertia_body * tan * tan / (d * d) + 8.0 * p.inertia_wheel / (a * a),
-                m12,
-            ],
-            [m12, iw2],
-        ]);
+        let m12 = c.wheel2_over_d * tan;
+        let inertia = Mat2([[c.m11 + c.body_over_d2 * tan * tan, m12], [m12, c.wheel2]]);
         let coriolis = Mat2([
-            [p.inertia_body * tan * sec2 * psi_dot / (d * d), 0.0],
-            [iw2 * sec2 * psi_dot / d, 0.0],
+            [c.body_over_d2 * tan * sec2 * psi_dot, 0.0],
+            [c.wheel2_over_d * sec2 * psi_dot, 0.0],
         ]);
         // The 1/a term is the paper's (dimensionally odd), kept as written (DESIGN.md §2).
-        let input = [1.0 + 1.0 / a + sin * sin, 1.0];
+        let input = [c.n1 + sin * sin, 1.0];
         Self {
             inertia,
             coriolis,
@@ -227,17 +315,38 @@ pub fn state_derivative(
     tau: [f64; 2],
     d: [f64; 2],
 ) -> RobotState {
-    let steering = Steering::new(s.q[3]);
-    let (sin_theta, cos_theta) = s.q[2].sin_cos();
+    derivative_near(
+        &ModelConstants::new(p),
+        &Angle::new(s.q[2]),
+        &Angle::new(s.q[3]),
+        s,
+        tau,
+        d,
+    )
+}
+
+/// [`state_derivative`] with the trigonometry taken from nearby angles.
+#[inline]
+fn derivative_near(
+    c: &ModelConstants,
+    theta: &Angle,
+    psi: &Angle,
+    s: &RobotState,
+    tau: [f64; 2],
+    d: [f64; 2],
+) -> RobotState {
+    let (sin_psi, cos_psi) = psi.sin_cos_near(s.q[3]);
+    let steering = Steering::from_sin_cos(sin_psi, cos_psi);
+    let (sin_theta, cos_theta) = theta.sin_cos_near(s.q[2]);
     let v = s.v[0];
-    let dynamics = Dynamics::at(p, steering, s.v[1]);
+    let dynamics = Dynamics::with_constants(c, steering, s.v[1]);
     RobotState {
         q: [
             v * cos_theta,
             v * sin_theta,
-            v * steering.tan / p.wheelbase,
+            v * steering.tan * c.inv_d,
             s.v[1],
-            v / p.wheel_radius,
+            v * c.inv_a,
         ],
         v: dynamics.acceleration(s.v, tau, d),
     }
@@ -257,15 +366,19 @@ pub fn integrate_zoh(
     h: f64,
     disturbance: impl Fn(f64) -> [f64; 2],
 ) -> RobotState {
+    let c = ModelConstants::new(p);
     let hs = h / RK4_SUBSTEPS as f64;
     let mut s = *start;
     for j in 0..RK4_SUBSTEPS {
         let t = t0 + j as f64 * hs;
+        let theta = Angle::new(s.q[2]);
+        let psi = Angle::new(s.q[3]);
+        let f = |state: &RobotState, d: [f64; 2]| derivative_near(&c, &theta, &psi, state, tau, d);
         let d_mid = disturbance(t + 0.5 * hs);
-        let k1 = state_derivative(p, &s, tau, disturbance(t));
-        let k2 = state_derivative(p, &s.axpy(0.5 * hs, &k1), tau, d_mid);
-        let k3 = state_derivative(p, &s.axpy(0.5 * hs, &k2), tau, d_mid);
-        let k4 = state_derivative(p, &s.axpy(hs, &k3), tau, disturbance(t + hs));
+        let k1 = f(&s, disturbance(t));
+        let k2 = f(&s.axpy(0.5 * hs, &k1), d_mid);
+        let k3 = f(&s.axpy(0.5 * hs, &k2), d_mid);
+        let k4 = f(&s.axpy(hs, &k3), disturbance(t + hs));
         for i in 0..5 {
             s.q[i] += hs / 6.0 * (k1.q[i] + 2.0 * k2.q[i] + 2.0 * k3.q[i] + k4.q[i]);
         }
@@ -301,6 +414,23 @@ mod tests {
         let a = dyn_.drift().mul_vec(v);
         let b = dyn_.input_gain().mul_vec(tau);
         assert!((b[0] - a[0] - accel[0]).abs() < 1e-12 && (b[1] - a[1] - accel[1]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn nearby_angles_agree_with_libm() {
+        for base in [-3.0, -0.7, 0.0, 0.4, 1.5, 2.9] {
+            let angle = Angle::new(base);
+            for k in -100..=100 {
+                let x = base + k as f64 * 1e-3;
+                let (s, c) = angle.sin_cos_near(x);
+                assert!(
+                    (s - x.sin()).abs() < 4e-16 && (c - x.cos()).abs() < 4e-16,
+                    "{base} {x}"
+                );
+            }
+            let far = base + 0.5;
+            assert_eq!(angle.sin_cos_near(far), far.sin_cos());
+        }
     }
 
     #[test]
