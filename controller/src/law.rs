@@ -170,6 +170,9 @@ pub struct Controller {
     pending_bumpless: Option<[f64; 2]>,
     /// Sliding-mode reaching rate η = k∘r/T (see [`Controller::compute`]).
     reference_scale: [f64; 2],
+    /// Step and error of the previous period: the integral advances by the periods that really
+    /// passed, so a controller that skips stale states in realtime mode still integrates right.
+    previous: Option<(u64, [f64; 2])>,
 }
 
 impl Controller {
@@ -184,6 +187,7 @@ impl Controller {
             dt: scenario.dt_s,
             macro_variable: MacroVariable::default(),
             pending_bumpless: None,
+            previous: None,
             reference_scale: [
                 if scale[0] > 0.0 { scale[0] } else { 1.0 },
                 if scale[1] > 0.0 { scale[1] } else { 1.0 },
@@ -222,6 +226,10 @@ impl Controller {
         let v_d = self.reference.value(t);
         let e = [v_d[0] - v[0], v_d[1] - v[1]];
         let k = self.gains.k();
+        if let Some((step0, e0)) = self.previous {
+            let periods = step.saturating_sub(step0) as f64;
+            self.macro_variable.advance(periods * self.dt, e0);
+        }
         if let Some(k_old) = self.pending_bumpless.take() {
             // σ = k_new e + I_new = k_old e + I_old.
             self.macro_variable.integral[0] += (k_old[0] - k[0]) * e[0];
@@ -261,7 +269,7 @@ impl Controller {
                 Dynamics::at(&self.params, Steering::new(state.q[3]), v[1]).torque_for(accel, v)
             }
         };
-        self.macro_variable.advance(self.dt, e);
+        self.previous = Some((step, e));
         ControlOutput {
             tau,
             sigma,
@@ -286,10 +294,9 @@ impl Controller {
         let (k, t_) = (self.gains.k(), self.gains.t());
         let t = step as f64 * h;
         let rho = [(-h / t_[0]).exp(), (-h / t_[1]).exp()];
-        let integral_next = [
-            self.macro_variable.integral[0] + h * e[0],
-            self.macro_variable.integral[1] + h * e[1],
-        ];
+        let mut next = self.macro_variable;
+        next.advance(h, e);
+        let integral_next = next.integral;
         let e_next = [
             (rho[0] * sigma[0] - integral_next[0]) / k[0],
             (rho[1] * sigma[1] - integral_next[1]) / k[1],

@@ -2,7 +2,9 @@
 //! paper's sec. 3, baselines, and (module `fuzzy`) the interval type-2 fuzzy gain scheduler of
 //! sec. 5. Pure computation, shared by the controller process and the offline simulation.
 
+pub mod fuzzy;
 pub mod law;
+pub mod process;
 
 pub use law::{
     lyapunov, synergetic_law, validate_gains, ControlOutput, Controller, LawKind, MacroVariable,

@@ -6,6 +6,7 @@
 
 pub mod disturbance;
 pub mod model;
+pub mod process;
 
 pub use disturbance::Disturbance;
 pub use model::{
@@ -14,6 +15,18 @@ pub use model::{
 };
 
 use shared::{PlantOptions, Scenario};
+
+/// Time constant of the fail-safe brake (s).
+pub const SAFE_BRAKE_TIME_S: f64 = 0.5;
+
+/// The torque the plant applies on its own when the controller falls silent: it brings both
+/// velocities to rest with time constant [`SAFE_BRAKE_TIME_S`] (τ = B⁻¹(−V/τ_b + AV)).
+#[inline]
+pub fn safe_torque(params: &RobotParameters, state: &RobotState) -> [f64; 2] {
+    let dynamics = Dynamics::at(params, Steering::new(state.q[3]), state.v[1]);
+    let accel = [-state.v[0] / SAFE_BRAKE_TIME_S, -state.v[1] / SAFE_BRAKE_TIME_S];
+    dynamics.torque_for(accel, state.v)
+}
 
 /// Why the plant refused to go on.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

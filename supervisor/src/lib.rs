@@ -1,1 +1,4 @@
+//! The supervisor: launches and watches the process graph, measures timing, records MCAP, hands
+//! over gain sets and writes the run folder.
 
+pub mod recorder;

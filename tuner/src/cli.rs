@@ -139,17 +139,7 @@ pub struct TableArgs {
     pub json: bool,
 }
 
-/// Exit codes of DESIGN.md §7: 2 for bad input, 1 for anything else.
-pub fn exit_code_for(err: &anyhow::Error) -> i32 {
-    if err
-        .chain()
-        .any(|e| e.is::<ConfigError>() || e.is::<shared::FieldError>())
-    {
-        2
-    } else {
-        1
-    }
-}
+pub use shared::exit_code_for;
 
 /// Runs a parsed command line and returns the process exit code.
 pub fn run(cli: Cli) -> anyhow::Result<i32> {

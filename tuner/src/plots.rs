@@ -9,8 +9,7 @@
 //! so axis spans stay finite, a constant series gets a small nonzero span, and an empty plot is
 //! still written (with a "no data" note) so callers always get the same set of files.
 
-use plotters::coord::combinators::{IntoLogRange, LogCoord};
-use plotters::coord::ranged1d::{Ranged, ValueFormatter};
+use plotters::coord::ranged1d::{DefaultFormatting, KeyPointHint, Ranged, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
@@ -50,12 +49,14 @@ const MAX_POINTS: usize = 4000;
 /// Far below f64::MAX so that spans, padding and pixel mapping cannot overflow.
 const LIMIT: f64 = 1e300;
 const LYAPUNOV_FLOOR: f64 = 1e-16;
+/// The widest log axis, 200 decades; anything below its bottom is drawn on it.
+const MAX_LOG_RATIO: f64 = 1e200;
 /// Where an empty latency bucket is drawn: one decade-fraction below a single count.
 const COUNT_FLOOR: f64 = 0.5;
 
 const FONT: &str = "sans-serif";
 const MARGIN: u32 = 12;
-const Y_LABEL_AREA: u32 = 92;
+const Y_LABEL_AREA: u32 = 80;
 const X_LABEL_AREA: u32 = 30;
 const X_LABEL_AREA_WITH_DESC: u32 = 56;
 const LEGEND_FONT: u32 = 15;
@@ -96,9 +97,9 @@ pub fn write_run_plots(
     let top = Panel::new("v (m/s)")
         .with(Series::line(ts(|r| r.v[0]), CHANNEL[0]).labelled("v"))
         .with(Series::reference(ts(|r| r.v_d[0])).labelled("v_d (reference)"));
-    let bottom = Panel::new("ψ̇ (rad/s)")
-        .with(Series::line(ts(|r| r.v[1]), CHANNEL[1]).labelled("ψ̇"))
-        .with(Series::reference(ts(|r| r.v_d[1])).labelled("ψ̇_d (reference)"));
+    let bottom = Panel::new("ψ_dot (rad/s)")
+        .with(Series::line(ts(|r| r.v[1]), CHANNEL[1]).labelled("ψ_dot"))
+        .with(Series::reference(ts(|r| r.v_d[1])).labelled("ψ_dot_d (reference)"));
     write_time_pair(
         &path,
         &figure_title(title, "velocity tracking"),
@@ -112,7 +113,7 @@ pub fn write_run_plots(
     let top = Panel::new("e_v (m/s)")
         .zero_line()
         .with(Series::line(ts(|r| r.e[0]), CHANNEL[0]));
-    let bottom = Panel::new("e_ψ̇ (rad/s)")
+    let bottom = Panel::new("e_ψ_dot (rad/s)")
         .zero_line()
         .with(Series::line(ts(|r| r.e[1]), CHANNEL[1]));
     write_time_pair(
@@ -260,22 +261,26 @@ pub fn write_overlay_plots(
     let run_entries: Vec<LegendEntry> = runs
         .iter()
         .enumerate()
-        .map(|(i, (name, _))| LegendEntry {
-            label: name.clone(),
+        .map(|(i, (name, rows))| LegendEntry {
+            label: if rows.is_empty() {
+                format!("{name} (no data)")
+            } else {
+                name.clone()
+            },
             color: color_of(i),
             stroke: Stroke::Solid,
         })
         .collect();
-    let each_run = |panel: Panel, f: fn(&TraceRow) -> f64, stroke: Stroke| {
-        runs.iter()
+    let each_run = |mut panel: Panel, f: fn(&TraceRow) -> f64, stroke: Stroke| {
+        let mut series: Vec<Series> = runs
+            .iter()
             .enumerate()
-            .fold(panel, |panel, (i, (_, rows))| {
-                panel.with(
-                    Series::line(time_series(rows, f), color_of(i))
-                        .stroke(stroke)
-                        .translucent(),
-                )
-            })
+            .map(|(i, (_, rows))| Series::line(time_series(rows, f), color_of(i)).stroke(stroke))
+            .collect();
+        // A chattering run paints a solid band; drawn first, the smooth runs stay visible on it.
+        series.sort_by(|a, b| b.roughness().total_cmp(&a.roughness()));
+        panel.series.extend(series);
+        panel
     };
 
     // The longest run's reference covers every other run's horizon.
@@ -287,7 +292,7 @@ pub fn write_overlay_plots(
     let path = dir.join(format!("{prefix}velocities.png"));
     let top = each_run(Panel::new("v (m/s)"), |r| r.v[0], Stroke::Solid)
         .with(Series::reference(time_series(reference, |r| r.v_d[0])));
-    let bottom = each_run(Panel::new("ψ̇ (rad/s)"), |r| r.v[1], Stroke::Solid)
+    let bottom = each_run(Panel::new("ψ_dot (rad/s)"), |r| r.v[1], Stroke::Solid)
         .with(Series::reference(time_series(reference, |r| r.v_d[1])));
     let mut entries = run_entries.clone();
     entries.push(LegendEntry {
@@ -311,7 +316,7 @@ pub fn write_overlay_plots(
         Stroke::Solid,
     );
     let bottom = each_run(
-        Panel::new("e_ψ̇ (rad/s)").zero_line(),
+        Panel::new("e_ψ_dot (rad/s)").zero_line(),
         |r| r.e[1],
         Stroke::Solid,
     );
@@ -500,14 +505,23 @@ fn histogram_steps(buckets: &[(f64, u64)]) -> (Vec<(f64, f64)>, Option<Histogram
         }
         same
     });
-    let Some(&(first, _)) = buckets.first() else {
+    // Empty buckets before the first and after the last sample would only draw along the floor.
+    let used = buckets
+        .iter()
+        .position(|b| b.1 > 0)
+        .zip(buckets.iter().rposition(|b| b.1 > 0));
+    let Some((from, to)) = used else {
         return (Vec::new(), None);
     };
-    // The first bucket has no previous edge: assume it is as wide (in ratio) as the second.
-    let first_lower = match buckets.get(1) {
+    // The first used bucket's lower edge is the previous bucket's upper edge when there is one.
+    let before = from.checked_sub(1).map(|i| buckets[i].0);
+    let buckets = &buckets[from..=to];
+    let first = buckets[0].0;
+    // Without a previous edge, assume the first bucket is as wide (in ratio) as the next one.
+    let first_lower = before.unwrap_or_else(|| match buckets.get(1) {
         Some(&(second, _)) => first * (first / second),
         None => first / 2.0,
-    };
+    });
     let height = |c: u64| {
         if c == 0 {
             COUNT_FLOOR
@@ -517,7 +531,7 @@ fn histogram_steps(buckets: &[(f64, u64)]) -> (Vec<(f64, f64)>, Option<Histogram
     };
     let mut points = vec![(first_lower, COUNT_FLOOR)];
     let mut lower = first_lower;
-    for &(upper, count) in &buckets {
+    for &(upper, count) in buckets {
         points.push((lower, height(count)));
         points.push((upper, height(count)));
         lower = upper;
@@ -525,13 +539,10 @@ fn histogram_steps(buckets: &[(f64, u64)]) -> (Vec<(f64, f64)>, Option<Histogram
     points.push((lower, COUNT_FLOOR));
 
     let count = buckets.iter().fold(0u64, |n, b| n.saturating_add(b.1));
-    if count == 0 {
-        return (points, None);
-    }
     let quantile = |q: f64| {
         let target = (q * count as f64).ceil().max(1.0);
         let mut seen = 0u64;
-        for &(edge, c) in &buckets {
+        for &(edge, c) in buckets {
             seen = seen.saturating_add(c);
             if seen as f64 >= target {
                 return edge;
@@ -539,20 +550,13 @@ fn histogram_steps(buckets: &[(f64, u64)]) -> (Vec<(f64, f64)>, Option<Histogram
         }
         lower
     };
-    let max = buckets
-        .iter()
-        .rev()
-        .find(|b| b.1 > 0)
-        .map_or(lower, |b| b.0);
-    (
-        points,
-        Some(HistogramSummary {
-            count,
-            p50: quantile(0.5),
-            p99: quantile(0.99),
-            max,
-        }),
-    )
+    let summary = HistogramSummary {
+        count,
+        p50: quantile(0.5),
+        p99: quantile(0.99),
+        max: lower,
+    };
+    (points, Some(summary))
 }
 
 fn color_of(i: usize) -> RGBColor {
@@ -581,7 +585,6 @@ enum Stroke {
 struct Series {
     label: Option<String>,
     color: RGBColor,
-    alpha: f64,
     stroke: Stroke,
     width: u32,
     markers: bool,
@@ -593,7 +596,6 @@ impl Series {
         Self {
             label: None,
             color,
-            alpha: 1.0,
             stroke: Stroke::Solid,
             width: 2,
             markers: false,
@@ -615,10 +617,12 @@ impl Series {
         self
     }
 
-    /// Lets a run hidden under a chattering one still show through.
-    fn translucent(mut self) -> Self {
-        self.alpha = 0.8;
-        self
+    /// Total variation: large for a series that switches sign every sample.
+    fn roughness(&self) -> f64 {
+        self.points
+            .windows(2)
+            .map(|w| (w[1].1 - w[0].1).abs())
+            .sum()
     }
 
     fn with_markers(mut self) -> Self {
@@ -628,7 +632,7 @@ impl Series {
 
     fn style(&self) -> ShapeStyle {
         ShapeStyle {
-            color: self.color.mix(self.alpha),
+            color: self.color.to_rgba(),
             filled: false,
             stroke_width: self.width,
         }
@@ -780,17 +784,17 @@ impl Axis {
         if lo > hi {
             return Axis::Log(1.0, 10.0);
         }
-        let (mut lo, mut hi) = ((lo / pad).max(floor), (hi * pad).min(LIMIT));
-        if hi / lo < 10.0 {
-            let mid = (lo * hi).sqrt();
-            lo = (mid / 10f64.sqrt()).max(floor);
-            hi = lo * 10.0;
-        }
-        // plotters labels only powers of ten on a log axis: keep at least one in range.
-        if lo.log10().ceil() > hi.log10().floor() {
-            lo = 10f64.powf(lo.log10().floor()).max(floor);
-        }
-        Axis::Log(lo, hi)
+        let hi = (hi * pad).min(LIMIT);
+        // plotters counts an axis's decades as a usize and loops over them: an infinite ratio
+        // (1e-300..1e300) would never return.
+        let lo = (lo / pad).max(floor).max(hi / MAX_LOG_RATIO);
+        // At least a decade, so a power of ten (the only labelled ticks) is always in range.
+        Axis::Log(lo, hi.max(lo * 10.0))
+    }
+
+    fn clip(&self, v: f64) -> f64 {
+        let (lo, hi) = self.bounds();
+        v.clamp(lo, hi)
     }
 
     fn bounds(&self) -> (f64, f64) {
@@ -802,7 +806,7 @@ impl Axis {
     fn mid(&self) -> f64 {
         match *self {
             Axis::Linear(lo, hi) => 0.5 * (lo + hi),
-            Axis::Log(lo, hi) => (lo * hi).sqrt(),
+            Axis::Log(lo, hi) => (0.5 * (lo.ln() + hi.ln())).exp(),
         }
     }
 
@@ -814,7 +818,7 @@ impl Axis {
         }
     }
 
-    fn formatter(&self, integer: bool) -> Box<dyn Fn(&f64) -> String> {
+    fn formatter(&self, integer: bool, labels: usize) -> Box<dyn Fn(&f64) -> String> {
         match *self {
             Axis::Log(..) => Box::new(|v: &f64| fmt_sig(*v, 3)),
             Axis::Linear(..) if integer => Box::new(|v: &f64| {
@@ -824,7 +828,7 @@ impl Axis {
                     String::new()
                 }
             }),
-            Axis::Linear(lo, hi) => linear_formatter(lo, hi),
+            Axis::Linear(lo, hi) => linear_formatter(lo, hi, labels),
         }
     }
 }
@@ -838,12 +842,17 @@ fn finite_bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
         })
 }
 
-/// Tick labels with just enough digits to tell neighbouring ticks apart, switching to
-/// scientific notation for very large or very small magnitudes.
-fn linear_formatter(lo: f64, hi: f64) -> Box<dyn Fn(&f64) -> String> {
+/// Tick labels with just enough digits to tell neighbouring ticks apart (taken from the ticks
+/// plotters will place for `labels`), in scientific notation for very large or small magnitudes.
+fn linear_formatter(lo: f64, hi: f64, labels: usize) -> Box<dyn Fn(&f64) -> String> {
     let span = (hi - lo).abs().max(f64::MIN_POSITIVE);
+    let ticks = RangedCoordf64::from(lo..hi).key_points(labels.max(2));
+    let step = match ticks.as_slice() {
+        [a, b, ..] if b > a => b - a,
+        _ => span,
+    };
+    let step_exp = (step.log10() + 1e-9).floor() as i32;
     let mag = lo.abs().max(hi.abs());
-    let step_exp = span.log10().floor() as i32 - 1;
     if !(1e-3..1e5).contains(&mag) {
         let digits = (mag.log10().floor() as i32 - step_exp).clamp(0, 12) as usize;
         Box::new(move |v: &f64| {
@@ -862,13 +871,72 @@ fn linear_formatter(lo: f64, hi: f64) -> Box<dyn Fn(&f64) -> String> {
     }
 }
 
+/// A log₁₀ axis. plotters' own labels only powers of ten, which leaves a two-decade axis with
+/// a single label, and it iterates over its decade count as a usize; this one picks 1-2-5 or
+/// 1-3 ticks per decade when they fit and thins whole decades when they do not.
+#[derive(Clone)]
+struct LogScale {
+    lo: f64,
+    hi: f64,
+}
+
+impl Ranged for LogScale {
+    type FormatOption = DefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
+        let (a, b) = (self.lo.log10(), self.hi.log10());
+        let f = (value.max(f64::MIN_POSITIVE).log10() - a) / (b - a);
+        (f64::from(limit.0) + f * f64::from(limit.1 - limit.0)).round() as i32
+    }
+
+    fn key_points<H: KeyPointHint>(&self, hint: H) -> Vec<f64> {
+        log_ticks(self.lo, self.hi, hint.max_num_points())
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        self.lo..self.hi
+    }
+}
+
+fn log_ticks(lo: f64, hi: f64, max: usize) -> Vec<f64> {
+    if max == 0 || !(lo > 0.0 && hi > lo && hi.is_finite()) {
+        return Vec::new();
+    }
+    let (first, last) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+    // Parsed rather than multiplied, so a tick is exactly the decimal it is labelled with.
+    let tick = |m: u32, e: i32| format!("{m}e{e}").parse::<f64>().unwrap_or(f64::NAN);
+    let inside = |v: &f64| *v >= lo * (1.0 - 1e-9) && *v <= hi * (1.0 + 1e-9);
+    let per_decade: [&[u32]; 4] = [&[1, 2, 3, 4, 5, 6, 7, 8, 9], &[1, 2, 5], &[1, 3], &[1]];
+    for mantissas in per_decade {
+        let ticks: Vec<f64> = (first..=last)
+            .flat_map(|e| mantissas.iter().map(move |&m| tick(m, e)))
+            .filter(inside)
+            .collect();
+        if ticks.len() <= max {
+            return ticks;
+        }
+    }
+    for every in [2, 3, 5, 10, 20, 25, 50, 100] {
+        let ticks: Vec<f64> = (first..=last)
+            .filter(|e| e.rem_euclid(every) == 0)
+            .map(|e| tick(1, e))
+            .filter(inside)
+            .collect();
+        if ticks.len() <= max {
+            return ticks;
+        }
+    }
+    Vec::new()
+}
+
 /// `significant` significant digits, trailing zeros dropped.
 fn fmt_sig(v: f64, significant: usize) -> String {
     if v == 0.0 || !v.is_finite() {
         return format!("{v}");
     }
     let exp = v.abs().log10().floor() as i32;
-    if (-3..5).contains(&exp) {
+    if (-3..4).contains(&exp) {
         let decimals = (significant as i32 - 1 - exp).max(0) as usize;
         let text = format!("{v:.decimals$}");
         if text.contains('.') {
@@ -1010,7 +1078,7 @@ fn draw_panel(
     integer_x: bool,
 ) -> Result<(), PlotError> {
     let linear = |lo: f64, hi: f64| RangedCoordf64::from(lo..hi);
-    let log = |lo: f64, hi: f64| LogCoord::from((lo..hi).log_scale());
+    let log = |lo: f64, hi: f64| LogScale { lo, hi };
     let frame = Frame {
         x,
         y,
@@ -1060,16 +1128,13 @@ where
         .y_label_area_size(Y_LABEL_AREA)
         .build_cartesian_2d(x_coord, y_coord)?;
 
-    let x_fmt = frame.x.formatter(frame.integer_x);
-    let y_fmt = frame.y.formatter(false);
+    let (x_labels, y_labels) = (12, 7);
+    let x_fmt = frame.x.formatter(frame.integer_x, x_labels);
+    let y_fmt = frame.y.formatter(false, y_labels);
     let mut mesh = chart.configure_mesh();
-    mesh.x_labels(12)
-        // Few log labels keep plotters from filling each decade with 2…9.
-        .y_labels(if matches!(frame.y, Axis::Log(..)) {
-            8
-        } else {
-            7
-        })
+    mesh.x_labels(x_labels)
+        .y_labels(y_labels)
+        .max_light_lines(4)
         .x_label_formatter(&*x_fmt)
         .y_label_formatter(&*y_fmt)
         .label_style((FONT, 14))
@@ -1093,10 +1158,22 @@ where
         }
     }
 
+    // plotters does not clip to the plotting area, and a log axis may cut off very small values.
+    let inside = |p: &(f64, f64)| (frame.x.clip(p.0), frame.y.clip(p.1));
     for series in &panel.series {
         let style = series.style();
-        let points = series.points.iter().copied();
+        let points = series.points.iter().map(inside);
         let anno = match series.stroke {
+            // plotters fills a wide polyline as one polygon, which a zigzag (chattering) path
+            // turns into spikes and holes; separate segments cannot self-intersect.
+            Stroke::Solid if series.width > 1 => {
+                let clipped: Vec<(f64, f64)> = points.collect();
+                chart.draw_series(
+                    clipped
+                        .windows(2)
+                        .map(|w| PathElement::new(vec![w[0], w[1]], style)),
+                )?
+            }
             Stroke::Solid => chart.draw_series(LineSeries::new(points, style))?,
             Stroke::Dashed => chart.draw_series(DashedLineSeries::new(points, 9, 6, style))?,
         };
@@ -1113,7 +1190,7 @@ where
         }
         if series.markers {
             let dot = series.color.filled();
-            chart.draw_series(series.points.iter().map(|&p| Circle::new(p, 3, dot)))?;
+            chart.draw_series(series.points.iter().map(|p| Circle::new(inside(p), 3, dot)))?;
         }
     }
 
@@ -1188,6 +1265,8 @@ fn legend_corner(
     // Box plus plotters' 5 px inset from the corner, as a fraction of the plotting area.
     let bw = f64::from(text_w + 34 + 16 + 5) / f64::from(plot_w.max(1));
     let bh = f64::from(text_h + 16 + 5) / f64::from(plot_h.max(1));
+    let (mx, my) = (0.5 - bw / 2.0, 0.5 - bh / 2.0);
+    // Corners first: on a tie they are where a reader looks for a legend.
     let corners = [
         (
             SeriesLabelPosition::UpperRight,
@@ -1196,6 +1275,16 @@ fn legend_corner(
         (SeriesLabelPosition::UpperLeft, [0.0, bw, 1.0 - bh, 1.0]),
         (SeriesLabelPosition::LowerRight, [1.0 - bw, 1.0, 0.0, bh]),
         (SeriesLabelPosition::LowerLeft, [0.0, bw, 0.0, bh]),
+        (
+            SeriesLabelPosition::MiddleRight,
+            [1.0 - bw, 1.0, my, my + bh],
+        ),
+        (SeriesLabelPosition::MiddleLeft, [0.0, bw, my, my + bh]),
+        (
+            SeriesLabelPosition::UpperMiddle,
+            [mx, mx + bw, 1.0 - bh, 1.0],
+        ),
+        (SeriesLabelPosition::LowerMiddle, [mx, mx + bw, 0.0, bh]),
     ];
     let unit = |p: &(f64, f64)| (frame.x.unit(p.0), frame.y.unit(p.1));
     let covered = |b: &[f64; 4]| {
@@ -1302,14 +1391,14 @@ fn draw_side_legend(strip: &Area, entries: &[LegendEntry]) -> Result<(), PlotErr
             }
         }
         let mut label = entry.label.clone();
-        while !label.is_empty() && strip.estimate_text_size(&label, &font)?.0 > text_room {
-            label.pop();
-            while label.ends_with('…') {
-                label.pop();
-            }
-            label.push('…');
-            if label == "…" {
-                break;
+        if strip.estimate_text_size(&label, &font)?.0 > text_room {
+            let mut kept: Vec<char> = label.chars().collect();
+            loop {
+                kept.pop();
+                label = kept.iter().collect::<String>() + "…";
+                if kept.is_empty() || strip.estimate_text_size(&label, &font)?.0 <= text_room {
+                    break;
+                }
             }
         }
         strip.draw(&Text::new(label, (48, y), font.clone()))?;
@@ -1541,7 +1630,7 @@ mod tests {
             assert_png(path, 15_000);
         }
         let many: Vec<(String, &[TraceRow])> = (0..14)
-            .map(|i| (format!("run {i}"), base.as_slice()))
+            .map(|i| (format!("run {i}"), &base[..1_000]))
             .collect();
         write_overlay_plots(dir.path(), &many, "many_").unwrap();
         for path in write_overlay_plots(&dir.path().join("none"), &[], "").unwrap() {
@@ -1684,15 +1773,19 @@ mod tests {
 
     #[test]
     fn tick_labels_are_short() {
-        let f = linear_formatter(0.0, 1.1);
+        let f = linear_formatter(0.0, 1.1, 7);
         assert_eq!((f(&0.2), f(&1.0)), ("0.2".to_string(), "1.0".to_string()));
-        let f = linear_formatter(-12.0, 480.0);
+        let f = linear_formatter(-12.0, 480.0, 7);
         assert_eq!(f(&100.0), "100");
-        let f = linear_formatter(-2e-5, 2e-5);
+        let f = linear_formatter(-2e-5, 2e-5, 7);
         assert_eq!((f(&1e-5), f(&0.0)), ("1e-5".to_string(), "0".to_string()));
-        let f = linear_formatter(0.0, 2e300);
+        let f = linear_formatter(0.0, 2e300, 7);
         assert_eq!(f(&1e300), "1e300");
         assert_eq!(fmt_sig(1e-16, 3), "1e-16");
+        assert_eq!(log_ticks(0.004, 0.15, 7), [0.005, 0.01, 0.02, 0.05, 0.1]);
+        assert_eq!(log_ticks(0.5, 2e5, 7), [1.0, 10.0, 100.0, 1e3, 1e4, 1e5]);
+        let wide = log_ticks(1e-16, 1e184, 7);
+        assert!(!wide.is_empty() && wide.len() <= 7, "{wide:?}");
         assert_eq!(fmt_sig(1000.0, 3), "1000");
         assert_eq!(fmt_sig(0.001, 3), "0.001");
         assert_eq!(fmt_sig(123_456.0, 3), "1.23e5");

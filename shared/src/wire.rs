@@ -1,0 +1,580 @@
+//! Wire payloads exchanged between the plant, controller and supervisor processes.
+//!
+//! Every type here travels through iceoryx2 shared memory without serialisation, so each one is
+//! `#[repr(C)]`, `Copy`, made only of numbers and fixed-size arrays (no `Option`, `Duration`,
+//! pointers or heap data), and carries a fixed `type_name`: iceoryx2 compares that name when a
+//! process opens a service, so a process built from another revision of this file with a changed
+//! layout is refused instead of reading garbage. Bump the `::vN` suffix whenever a layout changes.
+//!
+//! Every sample has a sequence number (`seq`, per publisher, starting at 0 and incremented by one
+//! per sample) so any reader, live or from a recording, can prove the stream is gap-free, and a
+//! `publish_ns` stamp taken from `CLOCK_MONOTONIC` just before the sample is sent, so latencies
+//! can be computed across processes on one machine.
+
+use iceoryx2::prelude::ZeroCopySend;
+
+/// Nanoseconds of `CLOCK_MONOTONIC`.
+///
+/// All stamps on the wire use this clock because it is shared by every process on the machine,
+/// never jumps with NTP or settimeofday, and is the clock the plant's absolute-deadline sleep uses.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    debug_assert_eq!(rc, 0, "clock_gettime(CLOCK_MONOTONIC) failed");
+    (ts.tv_sec as u64) * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// The processes of the stack. Used in [`EventSample::code`] of ready events and, by
+/// [`crate::ipc`], as the name of every port a process creates so that peers can be found in
+/// the services' dynamic configuration.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Role {
+    /// The plant: integrates the dynamics and is the loop's clock.
+    Plant = 0,
+    /// The controller: answers each state sample with a torque sample.
+    Controller = 1,
+    /// The supervisor: launches, watches, records; never on the critical path.
+    Supervisor = 2,
+}
+
+impl Role {
+    /// Every role, in start-up order of a normal launch.
+    pub const ALL: [Role; 3] = [Role::Supervisor, Role::Controller, Role::Plant];
+
+    /// Lower-case name, used for node and port names.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Role::Plant => "plant",
+            Role::Controller => "controller",
+            Role::Supervisor => "supervisor",
+        }
+    }
+
+    /// The ready event this role publishes once all its ports exist.
+    pub const fn ready_event(self) -> EventKind {
+        match self {
+            Role::Plant => EventKind::PlantReady,
+            Role::Controller => EventKind::ControllerReady,
+            Role::Supervisor => EventKind::SupervisorReady,
+        }
+    }
+}
+
+impl TryFrom<u32> for Role {
+    type Error = UnknownDiscriminant;
+
+    fn try_from(value: u32) -> Result<Self, Self::Error> {
+        match value {
+            0 => Ok(Role::Plant),
+            1 => Ok(Role::Controller),
+            2 => Ok(Role::Supervisor),
+            v => Err(UnknownDiscriminant {
+                type_name: "Role",
+                value: v,
+            }),
+        }
+    }
+}
+
+impl std::fmt::Display for Role {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for Role {
+    type Err = UnknownDiscriminant;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "plant" => Ok(Role::Plant),
+            "controller" => Ok(Role::Controller),
+            "supervisor" => Ok(Role::Supervisor),
+            _ => Err(UnknownDiscriminant {
+                type_name: "Role",
+                value: u32::MAX,
+            }),
+        }
+    }
+}
+
+/// A `u32` on the wire that does not name a variant of the expected enum (a newer peer, or
+/// corruption). Kept as an error rather than a panic because a reader must survive it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("{value} is not a valid {type_name}")]
+pub struct UnknownDiscriminant {
+    /// The enum that was expected.
+    pub type_name: &'static str,
+    /// The raw value found.
+    pub value: u32,
+}
+
+/// One plant state, published once per cycle on `state`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("clmr::wire::StateSample::v1")]
+pub struct StateSample {
+    /// Per-publisher sequence number, +1 per sample; a reader counts gaps with it.
+    pub seq: u64,
+    /// Cycle index k of this state; simulated time is `k * dt` (in realtime mode `step` jumps
+    /// when cycles are missed while `seq` does not).
+    pub step: u64,
+    /// Simulated time in seconds (`step * dt`), carried so readers need not know dt.
+    pub t_s: f64,
+    /// Generalised coordinates `[x, y, theta, psi, phi]`.
+    pub q: [f64; 5],
+    /// Input velocities `[v, psi_dot]`.
+    pub v: [f64; 2],
+    /// Disturbance applied at `t_s`.
+    pub d: [f64; 2],
+    /// CLOCK_MONOTONIC ns just before sending.
+    pub publish_ns: u64,
+    /// How late the plant woke for this cycle (ns, negative if early); the jitter metric.
+    pub wake_lateness_ns: i64,
+    /// Cycles missed so far (cumulative), so a reader that lost samples still knows the count.
+    pub missed_cycles: u32,
+    /// 1 while the plant applies its safe torque because torque samples stopped.
+    pub failsafe: u32,
+    /// Bit set of `StateSample::FLAG_*`.
+    pub flags: u32,
+}
+
+impl StateSample {
+    /// The plant is stopping: this is its last sample. Readers may exit after it.
+    pub const FLAG_FINAL: u32 = 1 << 0;
+    /// The run ended because the model approached its singularity (psi near pi/2).
+    pub const FLAG_SINGULAR: u32 = 1 << 1;
+    /// The run ended because the state diverged (non-finite or beyond bounds).
+    pub const FLAG_DIVERGED: u32 = 1 << 2;
+
+    /// True if this is the plant's final sample.
+    pub const fn is_final(&self) -> bool {
+        self.flags & Self::FLAG_FINAL != 0
+    }
+
+    /// True if the plant flagged the singularity.
+    pub const fn is_singular(&self) -> bool {
+        self.flags & Self::FLAG_SINGULAR != 0
+    }
+
+    /// True if the plant flagged divergence.
+    pub const fn is_diverged(&self) -> bool {
+        self.flags & Self::FLAG_DIVERGED != 0
+    }
+}
+
+/// The controller's answer to one state sample, published on `torque`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("clmr::wire::TorqueSample::v1")]
+pub struct TorqueSample {
+    /// Per-publisher sequence number.
+    pub seq: u64,
+    /// `seq` of the state sample this torque answers; lockstep matches on it.
+    pub state_seq: u64,
+    /// Torque `[tau1, tau2]`.
+    pub tau: [f64; 2],
+    /// Macro variables `[sigma1, sigma2]`.
+    pub sigma: [f64; 2],
+    /// Errors `[e_v, e_psi_dot]`.
+    pub e: [f64; 2],
+    /// Gains used for this torque: `[k1, k2, t1, t2]`.
+    pub gains: [f64; 4],
+    /// Id of the gain set that produced this torque (see [`GainSample::id`]).
+    pub gain_set_id: u64,
+    /// Copy of the answered state's `publish_ns`, so latency needs only this sample.
+    pub state_publish_ns: u64,
+    /// CLOCK_MONOTONIC ns when the controller took the state sample.
+    pub receive_ns: u64,
+    /// CLOCK_MONOTONIC ns just before sending.
+    pub publish_ns: u64,
+    /// Time spent in the control law (ns).
+    pub compute_ns: u64,
+}
+
+/// Where a gain set came from ([`GainSample::source`]).
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum GainSource {
+    /// A gain-set file or the command line.
+    FileOrCli = 0,
+    /// The online IT2 fuzzy scheduler.
+    Fuzzy = 1,
+    /// A grey-wolf tuner result.
+    Gwo = 2,
+}
+
+impl TryFrom<u32> for GainSource {
+    type Error = UnknownDiscriminant;
+
+    fn try_from(value: u32) -> Result<Self, Self::Error> {
+        match value {
+            0 => Ok(GainSource::FileOrCli),
+            1 => Ok(GainSource::Fuzzy),
+            2 => Ok(GainSource::Gwo),
+            v => Err(UnknownDiscriminant {
+                type_name: "GainSource",
+                value: v,
+            }),
+        }
+    }
+}
+
+/// A gain-set handover from the supervisor to the controller, published on `gains`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("clmr::wire::GainSample::v1")]
+pub struct GainSample {
+    /// Gain-set id; also the per-publisher sequence number (ids increase by one).
+    pub id: u64,
+    /// `[k1, k2, t1, t2]`; validated by the controller before use.
+    pub gains: [f64; 4],
+    /// 1: re-initialise the integral so sigma does not jump (file/tuner sets); 0: apply as is.
+    pub bumpless: u32,
+    /// A [`GainSource`] discriminant.
+    pub source: u32,
+    /// CLOCK_MONOTONIC ns just before sending.
+    pub publish_ns: u64,
+    /// The `seq` of the state sample it was computed from (the fuzzy scheduler), or
+    /// [`GainSample::NOT_FROM_STATE`] for a handover from a file or the command line. In lockstep
+    /// the controller waits for the set computed from the previous state before answering.
+    pub state_seq: u64,
+}
+
+impl GainSample {
+    /// `state_seq` of a gain set not computed from a state.
+    pub const NOT_FROM_STATE: u64 = u64::MAX;
+
+    /// The source as an enum, or the raw value if unknown.
+    pub fn source(&self) -> Result<GainSource, UnknownDiscriminant> {
+        GainSource::try_from(self.source)
+    }
+}
+
+/// What an [`EventSample`] reports.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum EventKind {
+    /// The plant created all its ports (handshake; `code` = [`Role::Plant`]).
+    PlantReady = 1,
+    /// The controller created all its ports (handshake; `code` = [`Role::Controller`]).
+    ControllerReady = 2,
+    /// The supervisor created all its ports (handshake; `code` = [`Role::Supervisor`]).
+    SupervisorReady = 3,
+    /// The plant saw every peer and is about to publish its first state.
+    Started = 10,
+    /// A process stops (`code`: exit code it will return).
+    Stopped = 11,
+    /// The plant applies its safe torque (torque samples stopped).
+    FailSafeEntered = 20,
+    /// Torque samples are back; the plant leaves fail-safe.
+    FailSafeExited = 21,
+    /// The controller applied a gain set (`code` = low 31 bits of the id, `values` = gains).
+    GainSetApplied = 30,
+    /// The controller refused a gain set (`text` names the field and why).
+    GainSetRefused = 31,
+    /// The run ended at the model's singularity.
+    Singular = 40,
+    /// The run ended because the state diverged.
+    Diverged = 41,
+    /// A cycle deadline was missed (`values[0]` = missed cycles this time).
+    DeadlineMiss = 50,
+    /// Any other fault (injected or detected); `text` says what.
+    Fault = 60,
+}
+
+impl EventKind {
+    /// The role whose ready event this is, if it is one.
+    pub const fn ready_role(self) -> Option<Role> {
+        match self {
+            EventKind::PlantReady => Some(Role::Plant),
+            EventKind::ControllerReady => Some(Role::Controller),
+            EventKind::SupervisorReady => Some(Role::Supervisor),
+            _ => None,
+        }
+    }
+}
+
+impl TryFrom<u32> for EventKind {
+    type Error = UnknownDiscriminant;
+
+    fn try_from(value: u32) -> Result<Self, Self::Error> {
+        Ok(match value {
+            1 => EventKind::PlantReady,
+            2 => EventKind::ControllerReady,
+            3 => EventKind::SupervisorReady,
+            10 => EventKind::Started,
+            11 => EventKind::Stopped,
+            20 => EventKind::FailSafeEntered,
+            21 => EventKind::FailSafeExited,
+            30 => EventKind::GainSetApplied,
+            31 => EventKind::GainSetRefused,
+            40 => EventKind::Singular,
+            41 => EventKind::Diverged,
+            50 => EventKind::DeadlineMiss,
+            60 => EventKind::Fault,
+            v => {
+                return Err(UnknownDiscriminant {
+                    type_name: "EventKind",
+                    value: v,
+                })
+            }
+        })
+    }
+}
+
+/// Capacity of [`EventSample::text`] in bytes.
+pub const EVENT_TEXT_LEN: usize = 96;
+
+/// A lifecycle, fault or refusal event, published on `events` by any process.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("clmr::wire::EventSample::v1")]
+pub struct EventSample {
+    /// Per-publisher sequence number.
+    pub seq: u64,
+    /// An [`EventKind`] discriminant (raw, so an unknown kind from a newer peer still arrives).
+    pub kind: u32,
+    /// Kind-specific code (role for ready events, exit code for `Stopped`, ...).
+    pub code: i32,
+    /// Simulated time of the event (s), 0 before the run starts.
+    pub t_s: f64,
+    /// CLOCK_MONOTONIC ns just before sending.
+    pub publish_ns: u64,
+    /// Kind-specific numbers.
+    pub values: [f64; 4],
+    /// UTF-8 message, NUL-padded; see [`EventSample::text`] / [`EventSample::set_text`].
+    pub text: [u8; EVENT_TEXT_LEN],
+}
+
+impl Default for EventSample {
+    fn default() -> Self {
+        Self {
+            seq: 0,
+            kind: 0,
+            code: 0,
+            t_s: 0.0,
+            publish_ns: 0,
+            values: [0.0; 4],
+            text: [0; EVENT_TEXT_LEN],
+        }
+    }
+}
+
+impl EventSample {
+    /// An event of `kind` with `text` (truncated to fit); stamps and `seq` are set by the sender.
+    pub fn new(kind: EventKind, code: i32, t_s: f64, text: &str) -> Self {
+        let mut e = Self {
+            kind: kind as u32,
+            code,
+            t_s,
+            ..Self::default()
+        };
+        e.set_text(text);
+        e
+    }
+
+    /// An event whose text is formatted straight into the fixed buffer: no allocation, so a
+    /// real-time loop may report what happened (truncated to [`EVENT_TEXT_LEN`] bytes).
+    pub fn with_args(kind: EventKind, code: i32, t_s: f64, args: std::fmt::Arguments<'_>) -> Self {
+        struct Fixed<'a> {
+            buf: &'a mut [u8; EVENT_TEXT_LEN],
+            len: usize,
+        }
+        impl std::fmt::Write for Fixed<'_> {
+            fn write_str(&mut self, s: &str) -> std::fmt::Result {
+                let room = EVENT_TEXT_LEN - self.len;
+                let mut end = s.len().min(room);
+                while !s.is_char_boundary(end) {
+                    end -= 1;
+                }
+                self.buf[self.len..self.len + end].copy_from_slice(&s.as_bytes()[..end]);
+                self.len += end;
+                Ok(())
+            }
+        }
+        let mut e = Self {
+            kind: kind as u32,
+            code,
+            t_s,
+            ..Self::default()
+        };
+        let mut w = Fixed { buf: &mut e.text, len: 0 };
+        let _ = std::fmt::Write::write_fmt(&mut w, args);
+        e
+    }
+
+    /// The ready event of `role`.
+    pub fn ready(role: Role) -> Self {
+        Self::new(
+            role.ready_event(),
+            role as i32,
+            0.0,
+            &format!("{role} ready (pid {})", std::process::id()),
+        )
+    }
+
+    /// The kind as an enum, or the raw value if unknown.
+    pub fn kind(&self) -> Result<EventKind, UnknownDiscriminant> {
+        EventKind::try_from(self.kind)
+    }
+
+    /// Stores `s` as UTF-8, truncated to [`EVENT_TEXT_LEN`] bytes on a char boundary (so the
+    /// stored bytes are always valid UTF-8), and zero-fills the rest. Returns true if truncated.
+    pub fn set_text(&mut self, s: &str) -> bool {
+        let mut end = s.len().min(EVENT_TEXT_LEN);
+        while !s.is_char_boundary(end) {
+            end -= 1;
+        }
+        self.text = [0; EVENT_TEXT_LEN];
+        self.text[..end].copy_from_slice(&s.as_bytes()[..end]);
+        end < s.len()
+    }
+
+    /// The message up to the first NUL. Bytes from a foreign writer that are not valid UTF-8
+    /// are cut at the first invalid byte rather than failing, so a reader always gets text.
+    pub fn text(&self) -> &str {
+        let len = self
+            .text
+            .iter()
+            .position(|&b| b == 0)
+            .unwrap_or(EVENT_TEXT_LEN);
+        let bytes = &self.text[..len];
+        match std::str::from_utf8(bytes) {
+            Ok(s) => s,
+            // The prefix up to `valid_up_to` is valid UTF-8 by definition.
+            Err(e) => std::str::from_utf8(&bytes[..e.valid_up_to()]).unwrap_or_default(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::mem::{align_of, offset_of, size_of};
+
+    #[test]
+    fn formatted_text_fits_without_allocating() {
+        let e = EventSample::with_args(EventKind::FailSafeEntered, 3, 1.5, format_args!("no torque for {} cycles", 3));
+        assert_eq!(e.text(), "no torque for 3 cycles");
+        let long = EventSample::with_args(EventKind::Fault, 0, 0.0, format_args!("{}", "é".repeat(100)));
+        assert_eq!(long.text().len(), EVENT_TEXT_LEN);
+    }
+
+    /// The layouts are a contract with every other process (and any other language): freeze them.
+    #[test]
+    fn layouts_are_frozen() {
+        assert_eq!(size_of::<StateSample>(), 128);
+        assert_eq!(offset_of!(StateSample, publish_ns), 96);
+        assert_eq!(offset_of!(StateSample, flags), 120);
+        assert_eq!(size_of::<TorqueSample>(), 136);
+        assert_eq!(offset_of!(TorqueSample, compute_ns), 128);
+        assert_eq!(size_of::<GainSample>(), 64);
+        assert_eq!(size_of::<EventSample>(), 160);
+        assert_eq!(offset_of!(EventSample, text), 64);
+        for a in [
+            align_of::<StateSample>(),
+            align_of::<TorqueSample>(),
+            align_of::<GainSample>(),
+            align_of::<EventSample>(),
+        ] {
+            assert_eq!(a, 8);
+        }
+    }
+
+    #[test]
+    fn type_names_are_fixed() {
+        use iceoryx2::prelude::ZeroCopySend as Z;
+        // SAFETY: type_name is only read.
+        unsafe {
+            assert_eq!(
+                <StateSample as Z>::type_name(),
+                "clmr::wire::StateSample::v1"
+            );
+            assert_eq!(
+                <TorqueSample as Z>::type_name(),
+                "clmr::wire::TorqueSample::v1"
+            );
+            assert_eq!(<GainSample as Z>::type_name(), "clmr::wire::GainSample::v1");
+            assert_eq!(
+                <EventSample as Z>::type_name(),
+                "clmr::wire::EventSample::v1"
+            );
+        }
+    }
+
+    #[test]
+    fn event_kind_round_trips() {
+        for k in [
+            EventKind::PlantReady,
+            EventKind::ControllerReady,
+            EventKind::SupervisorReady,
+            EventKind::Started,
+            EventKind::Stopped,
+            EventKind::FailSafeEntered,
+            EventKind::FailSafeExited,
+            EventKind::GainSetApplied,
+            EventKind::GainSetRefused,
+            EventKind::Singular,
+            EventKind::Diverged,
+            EventKind::DeadlineMiss,
+            EventKind::Fault,
+        ] {
+            assert_eq!(EventKind::try_from(k as u32), Ok(k));
+        }
+        assert!(EventKind::try_from(0).is_err());
+        assert!(EventKind::try_from(999).is_err());
+        for r in Role::ALL {
+            assert_eq!(r.ready_event().ready_role(), Some(r));
+            assert_eq!(Role::try_from(r as u32), Ok(r));
+            assert_eq!(r.as_str().parse::<Role>(), Ok(r));
+        }
+    }
+
+    #[test]
+    fn text_truncates_on_char_boundary() {
+        let mut e = EventSample::default();
+        assert!(!e.set_text("hello"));
+        assert_eq!(e.text(), "hello");
+
+        // 95 ASCII bytes + a 2-byte char: the char does not fit and must be dropped whole.
+        let s = format!("{}é", "a".repeat(95));
+        assert!(e.set_text(&s));
+        assert_eq!(e.text(), "a".repeat(95));
+
+        // Exactly full: no NUL terminator needed.
+        let s = "b".repeat(EVENT_TEXT_LEN);
+        assert!(!e.set_text(&s));
+        assert_eq!(e.text(), s);
+
+        // A shorter text after a longer one leaves no residue.
+        e.set_text("x");
+        assert_eq!(e.text(), "x");
+
+        // Invalid bytes from a foreign writer are cut, not an error.
+        e.text = [0; EVENT_TEXT_LEN];
+        e.text[..4].copy_from_slice(&[b'o', b'k', 0xff, b'z']);
+        assert_eq!(e.text(), "ok");
+    }
+
+    #[test]
+    fn flags() {
+        let s = StateSample {
+            flags: StateSample::FLAG_FINAL | StateSample::FLAG_DIVERGED,
+            ..Default::default()
+        };
+        assert!(s.is_final() && s.is_diverged() && !s.is_singular());
+    }
+
+    #[test]
+    fn monotonic_increases() {
+        let a = monotonic_ns();
+        let b = monotonic_ns();
+        assert!(b >= a && a > 0);
+    }
+}

@@ -1,0 +1,105 @@
+//! Starting, watching and stopping the child processes.
+
+use anyhow::Context;
+use std::os::unix::process::CommandExt;
+use std::path::PathBuf;
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+/// The binary `name` next to the running supervisor (cargo puts all of a workspace's binaries
+/// in one folder), or on PATH.
+pub fn sibling_binary(name: &str) -> anyhow::Result<PathBuf> {
+    let exe = std::env::current_exe().context("cannot locate the supervisor's own executable")?;
+    let dir = exe.parent().context("the supervisor's executable has no folder")?;
+    let candidate = dir.join(name);
+    if candidate.exists() {
+        return Ok(candidate);
+    }
+    // Test binaries live one level deeper (target/<profile>/deps).
+    if let Some(parent) = dir.parent() {
+        let candidate = parent.join(name);
+        if candidate.exists() {
+            return Ok(candidate);
+        }
+    }
+    Ok(PathBuf::from(name))
+}
+
+/// A child process of the stack.
+#[derive(Debug)]
+pub struct ChildProcess {
+    pub name: &'static str,
+    child: Child,
+    status: Option<ExitStatus>,
+}
+
+impl ChildProcess {
+    /// Starts `program` with `args`; the child receives SIGTERM when the supervisor dies.
+    pub fn spawn(name: &'static str, program: &PathBuf, args: &[String]) -> anyhow::Result<Self> {
+        let mut command = Command::new(program);
+        command.args(args).stdin(Stdio::null());
+        // SAFETY: prctl is async-signal-safe; nothing else runs between fork and exec.
+        unsafe {
+            command.pre_exec(|| {
+                shared::realtime::die_with_parent(libc::SIGTERM);
+                Ok(())
+            });
+        }
+        let child = command
+            .spawn()
+            .with_context(|| format!("cannot start {name} ({})", program.display()))?;
+        Ok(Self { name, child, status: None })
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// The exit status once the child has ended (non-blocking).
+    pub fn poll(&mut self) -> Option<ExitStatus> {
+        if self.status.is_none() {
+            self.status = self.child.try_wait().ok().flatten();
+        }
+        self.status
+    }
+
+    /// Waits up to `timeout` for the child to end by itself.
+    pub fn wait_for(&mut self, timeout: Duration) -> Option<ExitStatus> {
+        let start = Instant::now();
+        while start.elapsed() < timeout {
+            if let Some(status) = self.poll() {
+                return Some(status);
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        self.poll()
+    }
+
+    pub fn signal(&self, signal: i32) {
+        if self.status.is_none() {
+            // SAFETY: kill with a pid we own.
+            unsafe {
+                libc::kill(self.child.id() as i32, signal);
+            }
+        }
+    }
+
+    /// SIGTERM, then SIGKILL after `grace`.
+    pub fn stop(&mut self, grace: Duration) -> Option<ExitStatus> {
+        if self.poll().is_some() {
+            return self.status;
+        }
+        self.signal(libc::SIGTERM);
+        if self.wait_for(grace).is_none() {
+            self.signal(libc::SIGKILL);
+            self.wait_for(Duration::from_secs(2));
+        }
+        self.status
+    }
+}
+
+impl Drop for ChildProcess {
+    fn drop(&mut self) {
+        self.stop(Duration::from_millis(500));
+    }
+}
