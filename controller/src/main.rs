@@ -1,12 +1,16 @@
 use clap::Parser;
 
 #[global_allocator]
-static ALLOCATOR: shared::alloc_counter::CountingAllocator = shared::alloc_counter::CountingAllocator;
+static ALLOCATOR: shared::alloc_counter::CountingAllocator =
+    shared::alloc_counter::CountingAllocator;
 
 fn main() {
     shared::ipc::init_logging();
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("CLMR_LOG").unwrap_or_else(|_| "warn".into()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("CLMR_LOG")
+                .unwrap_or_else(|_| "warn".into()),
+        )
         .with_writer(std::io::stderr)
         .init();
     let args = controller::process::ControllerArgs::parse();

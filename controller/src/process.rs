@@ -17,7 +17,11 @@ use shared::{ConfigError, GainSet, Scenario};
 use std::time::Duration;
 
 #[derive(Debug, Clone, Parser)]
-#[command(name = "controller", version, about = "CLMR controller process (normally started by the supervisor)")]
+#[command(
+    name = "controller",
+    version,
+    about = "CLMR controller process (normally started by the supervisor)"
+)]
 pub struct ControllerArgs {
     #[arg(long)]
     pub run_id: String,
@@ -56,15 +60,37 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<i32> {
     ports.announce_ready()?;
     if args.rt {
         let g = request_realtime(args.rt_priority, args.cpu);
-        let text = format!("controller rt: fifo={} prio={} cpu={:?} mlockall={}", g.sched_fifo, g.priority, g.affinity, g.mlockall);
-        ports.events.send(EventSample::new(EventKind::Started, Role::Controller as i32, 0.0, &text))?;
+        let text = format!(
+            "controller rt: fifo={} prio={} cpu={:?} mlockall={}",
+            g.sched_fifo, g.priority, g.affinity, g.mlockall
+        );
+        ports.events.send(EventSample::new(
+            EventKind::Started,
+            Role::Controller as i32,
+            0.0,
+            &text,
+        ))?;
     }
-    let mut lp = ControllerLoop { controller, ports, gain_set_id: 0, await_scheduled: args.await_scheduled_gains, reported_non_finite: false };
+    let mut lp = ControllerLoop {
+        controller,
+        ports,
+        gain_set_id: 0,
+        await_scheduled: args.await_scheduled_gains,
+        reported_non_finite: false,
+    };
+    let sent = |lp: &ControllerLoop| lp.ports.torque.next_seq() + lp.ports.events.next_seq();
     let before = shared::alloc_counter::allocations();
+    let sent_before = sent(&lp);
     let answered = lp.run(&node).context("controller loop")?;
     let allocations = shared::alloc_counter::allocations() - before;
-    let mut stopped = EventSample::new(EventKind::Stopped, Role::Controller as i32, 0.0, "controller stopped");
-    stopped.values = [allocations as f64, answered as f64, 0.0, 0.0];
+    let loop_sent = sent(&lp) - sent_before;
+    let mut stopped = EventSample::new(
+        EventKind::Stopped,
+        Role::Controller as i32,
+        0.0,
+        "controller stopped",
+    );
+    stopped.values = [allocations as f64, loop_sent as f64, answered as f64, 0.0];
     lp.ports.events.send(stopped)?;
     tracing::info!("controller: answered {answered} states, {allocations} allocations in the loop");
     Ok(0)
@@ -88,7 +114,11 @@ impl ControllerLoop {
             }
             let Some((state, _skipped)) = self.ports.state.take_latest()? else {
                 // An interrupted wait (a signal) is fine: the loop re-checks termination.
-                let _ = self.ports.state.listener().timed_wait(|_| {}, Duration::from_millis(100));
+                let _ = self
+                    .ports
+                    .state
+                    .listener()
+                    .timed_wait(|_| {}, Duration::from_millis(100));
                 continue;
             };
             let receive_ns = monotonic_ns();
@@ -122,7 +152,12 @@ impl ControllerLoop {
                 self.gain_set_id = sample.id;
                 // The fuzzy scheduler sends a set every cycle: only handovers are announced.
                 if sample.state_seq == GainSample::NOT_FROM_STATE {
-                    let mut e = EventSample::with_args(EventKind::GainSetApplied, sample.id as i32, t_s, format_args!("gain set {} applied", sample.id));
+                    let mut e = EventSample::with_args(
+                        EventKind::GainSetApplied,
+                        sample.id as i32,
+                        t_s,
+                        format_args!("gain set {} applied", sample.id),
+                    );
                     e.values = sample.gains;
                     self.ports.events.send(e)?;
                 }
@@ -132,7 +167,10 @@ impl ControllerLoop {
                     EventKind::GainSetRefused,
                     sample.id as i32,
                     t_s,
-                    format_args!("gain set {} refused: {}: {}", sample.id, err.field, err.reason),
+                    format_args!(
+                        "gain set {} refused: {}: {}",
+                        sample.id, err.field, err.reason
+                    ),
                 );
                 e.values = sample.gains.map(|g| if g.is_finite() { g } else { 0.0 });
                 self.ports.events.send(e)?;
@@ -158,12 +196,22 @@ impl ControllerLoop {
             if monotonic_ns() >= deadline || ipc::termination_requested(node) {
                 return Ok(());
             }
-            let _ = self.ports.gains.listener().timed_wait(|_| {}, Duration::from_millis(20));
+            let _ = self
+                .ports
+                .gains
+                .listener()
+                .timed_wait(|_| {}, Duration::from_millis(20));
         }
     }
 
     fn answer(&mut self, state: &StateSample, receive_ns: u64) -> anyhow::Result<()> {
-        let out = self.controller.compute(state.step, &RobotState { q: state.q, v: state.v });
+        let out = self.controller.compute(
+            state.step,
+            &RobotState {
+                q: state.q,
+                v: state.v,
+            },
+        );
         let compute_ns = monotonic_ns() - receive_ns;
         if !out.is_finite() {
             // NaN never reaches the actuator: no answer, the plant holds and then brakes.
@@ -173,7 +221,11 @@ impl ControllerLoop {
                     EventKind::Diverged,
                     Role::Controller as i32,
                     state.t_s,
-                    format_args!("law {} produced a non-finite torque at step {}", self.controller.law(), state.step),
+                    format_args!(
+                        "law {} produced a non-finite torque at step {}",
+                        self.controller.law(),
+                        state.step
+                    ),
                 ))?;
             }
             return Ok(());

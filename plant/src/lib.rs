@@ -24,7 +24,10 @@ pub const SAFE_BRAKE_TIME_S: f64 = 0.5;
 #[inline]
 pub fn safe_torque(params: &RobotParameters, state: &RobotState) -> [f64; 2] {
     let dynamics = Dynamics::at(params, Steering::new(state.q[3]), state.v[1]);
-    let accel = [-state.v[0] / SAFE_BRAKE_TIME_S, -state.v[1] / SAFE_BRAKE_TIME_S];
+    let accel = [
+        -state.v[0] / SAFE_BRAKE_TIME_S,
+        -state.v[1] / SAFE_BRAKE_TIME_S,
+    ];
     dynamics.torque_for(accel, state.v)
 }
 

@@ -38,7 +38,11 @@ impl Mode {
 }
 
 #[derive(Debug, Clone, Parser)]
-#[command(name = "plant", version, about = "CLMR plant process (normally started by the supervisor)")]
+#[command(
+    name = "plant",
+    version,
+    about = "CLMR plant process (normally started by the supervisor)"
+)]
 pub struct PlantArgs {
     /// The run this process belongs to (scopes every iceoryx2 service).
     #[arg(long)]
@@ -85,24 +89,44 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<i32> {
     let ports = PlantPorts::open(&node, &run)?;
     ports.announce_ready()?;
     ports
-        .await_peers(&node, &[Role::Controller, Role::Supervisor], Duration::from_millis(args.handshake_timeout_ms))
+        .await_peers(
+            &node,
+            &[Role::Controller, Role::Supervisor],
+            Duration::from_millis(args.handshake_timeout_ms),
+        )
         .context("plant start-up handshake")?;
     set_timer_slack_1ns();
-    let granted = args.rt.then(|| request_realtime(args.rt_priority, args.cpu));
+    let granted = args
+        .rt
+        .then(|| request_realtime(args.rt_priority, args.cpu));
     if let Some(g) = &granted {
-        let text = format!("plant rt: fifo={} prio={} cpu={:?} mlockall={}", g.sched_fifo, g.priority, g.affinity, g.mlockall);
-        ports.events.send(EventSample::new(EventKind::Started, Role::Plant as i32, 0.0, &text))?;
+        let text = format!(
+            "plant rt: fifo={} prio={} cpu={:?} mlockall={}",
+            g.sched_fifo, g.priority, g.affinity, g.mlockall
+        );
+        ports.events.send(EventSample::new(
+            EventKind::Started,
+            Role::Plant as i32,
+            0.0,
+            &text,
+        ))?;
     }
 
     let mut lp = PlantLoop::new(&scenario, args, ports);
     let allocations_before = shared::alloc_counter::allocations();
+    let sent_before = lp.samples_sent();
     let end = lp.run(&node)?;
     let loop_allocations = shared::alloc_counter::allocations() - allocations_before;
+    let loop_sent = lp.samples_sent() - sent_before;
 
     let (flags, code, kind) = match &end {
         End::Completed | End::Terminated => (0, 0, EventKind::Stopped),
-        End::Stopped(PlantStop::Singular { .. }) => (StateSample::FLAG_SINGULAR, 3, EventKind::Singular),
-        End::Stopped(PlantStop::Diverged { .. }) => (StateSample::FLAG_DIVERGED, 3, EventKind::Diverged),
+        End::Stopped(PlantStop::Singular { .. }) => {
+            (StateSample::FLAG_SINGULAR, 3, EventKind::Singular)
+        }
+        End::Stopped(PlantStop::Diverged { .. }) => {
+            (StateSample::FLAG_DIVERGED, 3, EventKind::Diverged)
+        }
         End::TorqueTimeout(_) => (0, 1, EventKind::Stopped),
     };
     let t_s = lp.plant.time();
@@ -110,16 +134,25 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<i32> {
         End::Completed => format!("completed {} periods", lp.plant.step_index()),
         End::Stopped(stop) => stop.to_string(),
         End::Terminated => "terminated by signal".to_string(),
-        End::TorqueTimeout(seq) => format!("lockstep: no torque for state {seq} within {} ms", args.torque_timeout_ms),
+        End::TorqueTimeout(seq) => format!(
+            "lockstep: no torque for state {seq} within {} ms",
+            args.torque_timeout_ms
+        ),
     };
     if !matches!(end, End::Completed | End::Terminated) {
         let mut event = EventSample::new(kind, code, t_s, &message);
         event.values = [lp.plant.state().q[3], 0.0, 0.0, 0.0];
         lp.ports.events.send(event)?;
     }
-    lp.publish(StateSample::FLAG_FINAL | flags, 0)?;
+    let lateness = lp.lateness_ns;
+    lp.publish(StateSample::FLAG_FINAL | flags, lateness)?;
     let mut stopped = EventSample::new(EventKind::Stopped, Role::Plant as i32, t_s, &message);
-    stopped.values = [loop_allocations as f64, lp.missed as f64, lp.failsafe_cycles as f64, lp.plant.step_index() as f64];
+    stopped.values = [
+        loop_allocations as f64,
+        loop_sent as f64,
+        lp.missed as f64,
+        lp.failsafe_cycles as f64,
+    ];
     lp.ports.events.send(stopped)?;
     tracing::info!("plant: {message}; {loop_allocations} allocations in the loop");
     Ok(code)
@@ -166,6 +199,10 @@ impl PlantLoop {
         }
     }
 
+    fn samples_sent(&self) -> u64 {
+        self.ports.state.next_seq() + self.ports.events.next_seq()
+    }
+
     fn publish(&mut self, flags: u32, lateness_ns: i64) -> anyhow::Result<()> {
         let sample = self.plant.sample();
         let sent = self.ports.state.send(StateSample {
@@ -185,9 +222,12 @@ impl PlantLoop {
     }
 
     fn event(&self, kind: EventKind, args: std::fmt::Arguments<'_>) -> anyhow::Result<()> {
-        self.ports
-            .events
-            .send(EventSample::with_args(kind, Role::Plant as i32, self.plant.time(), args))?;
+        self.ports.events.send(EventSample::with_args(
+            kind,
+            Role::Plant as i32,
+            self.plant.time(),
+            args,
+        ))?;
         Ok(())
     }
 
@@ -249,11 +289,11 @@ impl PlantLoop {
                     return Ok(End::Stopped(stop));
                 }
             }
-            let flags = if self.plant.step_index() >= self.cycles { StateSample::FLAG_FINAL } else { 0 };
-            self.publish(flags, self.lateness_ns)?;
-            if flags != 0 {
+            if self.plant.step_index() >= self.cycles {
+                // The end state goes out once, as the final sample (see `run`).
                 return Ok(End::Completed);
             }
+            self.publish(0, self.lateness_ns)?;
         }
         Ok(End::Completed)
     }
@@ -267,7 +307,13 @@ impl PlantLoop {
         self.held = t.tau;
         if self.failsafe {
             self.failsafe = false;
-            self.event(EventKind::FailSafeExited, format_args!("fresh torque for state {}: normal control resumed", t.state_seq))?;
+            self.event(
+                EventKind::FailSafeExited,
+                format_args!(
+                    "fresh torque for state {}: normal control resumed",
+                    t.state_seq
+                ),
+            )?;
         }
         Ok(())
     }
@@ -278,7 +324,10 @@ impl PlantLoop {
             self.failsafe = true;
             self.event(
                 EventKind::FailSafeEntered,
-                format_args!("no torque for {} cycles: braking (safe torque)", self.stale_cycles),
+                format_args!(
+                    "no torque for {} cycles: braking (safe torque)",
+                    self.stale_cycles
+                ),
             )?;
         }
         Ok(())

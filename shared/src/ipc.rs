@@ -987,6 +987,8 @@ const SUPERVISOR_READERS: &[PortSpec] = &[
     spec(Role::Supervisor, Topic::Torque, PortKind::Subscriber),
     spec(Role::Supervisor, Topic::Events, PortKind::Listener),
     spec(Role::Supervisor, Topic::Events, PortKind::Subscriber),
+    spec(Role::Supervisor, Topic::Gains, PortKind::Listener),
+    spec(Role::Supervisor, Topic::Gains, PortKind::Subscriber),
 ];
 
 /// Blocks until every port in `wanted` is listed in its service's dynamic configuration, or
@@ -1186,6 +1188,8 @@ pub struct SupervisorPorts {
     pub torque: Inlet<TorqueSample>,
     /// Everyone's events (the supervisor's own included).
     pub events_in: Inlet<EventSample>,
+    /// Every gain set handed over (its own and those of `supervisor gains`), for the record.
+    pub gains_in: Inlet<GainSample>,
     /// Gain-set handovers.
     pub gains: Outlet<GainSample>,
     /// The supervisor's events (faults injected, restarts, ...).
@@ -1200,6 +1204,7 @@ impl SupervisorPorts {
             state: Inlet::open(node, run, Topic::State, role)?,
             torque: Inlet::open(node, run, Topic::Torque, role)?,
             events_in: Inlet::open(node, run, Topic::Events, role)?,
+            gains_in: Inlet::open(node, run, Topic::Gains, role)?,
             gains: Outlet::open(node, run, Topic::Gains, role)?,
             events: Outlet::open(node, run, Topic::Events, role)?,
         })

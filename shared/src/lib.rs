@@ -23,7 +23,10 @@ pub use trace::{TraceRow, TRACE_HEADER};
 /// Exit codes of DESIGN.md §7 for an error that reached a binary's edge: 2 for bad input (a
 /// [`ConfigError`] or [`FieldError`] anywhere in the chain), 1 for anything else.
 pub fn exit_code_for(err: &anyhow::Error) -> i32 {
-    if err.chain().any(|e| e.is::<ConfigError>() || e.is::<FieldError>()) {
+    if err
+        .chain()
+        .any(|e| e.is::<ConfigError>() || e.is::<FieldError>())
+    {
         2
     } else {
         1

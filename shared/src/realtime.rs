@@ -22,7 +22,12 @@ pub fn sleep_until(deadline_ns: u64, spin_ns: u64) {
     loop {
         // SAFETY: a valid timespec; a null remainder is allowed with TIMER_ABSTIME.
         let rc = unsafe {
-            libc::clock_nanosleep(libc::CLOCK_MONOTONIC, libc::TIMER_ABSTIME, &ts, std::ptr::null_mut())
+            libc::clock_nanosleep(
+                libc::CLOCK_MONOTONIC,
+                libc::TIMER_ABSTIME,
+                &ts,
+                std::ptr::null_mut(),
+            )
         };
         // EINTR (a signal, e.g. SIGTERM being turned into a termination request): sleep on,
         // the caller checks for termination once per cycle.
@@ -40,14 +45,22 @@ pub fn sleep_until(deadline_ns: u64, spin_ns: u64) {
 /// Asks for SCHED_FIFO at `priority`, pinning to `cpu` and mlockall; reports what was granted
 /// and runs on without what was refused.
 pub fn request_realtime(priority: i32, cpu: Option<usize>) -> RealtimeGranted {
-    let mut granted = RealtimeGranted { requested: true, ..Default::default() };
-    let param = libc::sched_param { sched_priority: priority };
+    let mut granted = RealtimeGranted {
+        requested: true,
+        ..Default::default()
+    };
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
     // SAFETY: a valid sched_param for the calling thread (pid 0).
     if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } == 0 {
         granted.sched_fifo = true;
         granted.priority = priority;
     } else {
-        granted.notes.push(format!("SCHED_FIFO {priority} refused: {}", std::io::Error::last_os_error()));
+        granted.notes.push(format!(
+            "SCHED_FIFO {priority} refused: {}",
+            std::io::Error::last_os_error()
+        ));
     }
     if let Some(cpu) = cpu {
         // SAFETY: cpu_set_t is plain data; CPU_SET writes inside it.
@@ -59,14 +72,20 @@ pub fn request_realtime(priority: i32, cpu: Option<usize>) -> RealtimeGranted {
         if ok {
             granted.affinity = vec![cpu];
         } else {
-            granted.notes.push(format!("affinity to CPU {cpu} refused: {}", std::io::Error::last_os_error()));
+            granted.notes.push(format!(
+                "affinity to CPU {cpu} refused: {}",
+                std::io::Error::last_os_error()
+            ));
         }
     }
     // SAFETY: mlockall takes flags only.
     if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } == 0 {
         granted.mlockall = true;
     } else {
-        granted.notes.push(format!("mlockall refused: {}", std::io::Error::last_os_error()));
+        granted.notes.push(format!(
+            "mlockall refused: {}",
+            std::io::Error::last_os_error()
+        ));
     }
     granted
 }

@@ -64,6 +64,20 @@ pub struct Timing {
     pub deadline_misses: u64,
     pub failsafe_cycles: u64,
     pub realtime: RealtimeGranted,
+    /// Heap allocations inside the plant's and the controller's loops after start-up (both
+    /// processes count them with a counting global allocator); `None` if not reported.
+    pub loop_allocations: LoopAllocations,
+}
+
+/// Allocations in the loops, beside the samples each loop sent: iceoryx2 0.10's
+/// `Publisher::loan_uninit` allocates one small `Rc` per sample (sample_mut_uninit.rs), so a
+/// loop whose own code allocates nothing shows exactly one allocation per sample sent.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct LoopAllocations {
+    pub plant: Option<u64>,
+    pub plant_samples_sent: Option<u64>,
+    pub controller: Option<u64>,
+    pub controller_samples_sent: Option<u64>,
 }
 
 /// `samples` for process runs.

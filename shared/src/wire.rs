@@ -404,7 +404,10 @@ impl EventSample {
             t_s,
             ..Self::default()
         };
-        let mut w = Fixed { buf: &mut e.text, len: 0 };
+        let mut w = Fixed {
+            buf: &mut e.text,
+            len: 0,
+        };
         let _ = std::fmt::Write::write_fmt(&mut w, args);
         e
     }
@@ -460,9 +463,19 @@ mod tests {
 
     #[test]
     fn formatted_text_fits_without_allocating() {
-        let e = EventSample::with_args(EventKind::FailSafeEntered, 3, 1.5, format_args!("no torque for {} cycles", 3));
+        let e = EventSample::with_args(
+            EventKind::FailSafeEntered,
+            3,
+            1.5,
+            format_args!("no torque for {} cycles", 3),
+        );
         assert_eq!(e.text(), "no torque for 3 cycles");
-        let long = EventSample::with_args(EventKind::Fault, 0, 0.0, format_args!("{}", "é".repeat(100)));
+        let long = EventSample::with_args(
+            EventKind::Fault,
+            0,
+            0.0,
+            format_args!("{}", "é".repeat(100)),
+        );
         assert_eq!(long.text().len(), EVENT_TEXT_LEN);
     }
 

@@ -10,7 +10,9 @@ use std::time::{Duration, Instant};
 /// in one folder), or on PATH.
 pub fn sibling_binary(name: &str) -> anyhow::Result<PathBuf> {
     let exe = std::env::current_exe().context("cannot locate the supervisor's own executable")?;
-    let dir = exe.parent().context("the supervisor's executable has no folder")?;
+    let dir = exe
+        .parent()
+        .context("the supervisor's executable has no folder")?;
     let candidate = dir.join(name);
     if candidate.exists() {
         return Ok(candidate);
@@ -48,7 +50,11 @@ impl ChildProcess {
         let child = command
             .spawn()
             .with_context(|| format!("cannot start {name} ({})", program.display()))?;
-        Ok(Self { name, child, status: None })
+        Ok(Self {
+            name,
+            child,
+            status: None,
+        })
     }
 
     pub fn pid(&self) -> u32 {

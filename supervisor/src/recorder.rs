@@ -22,6 +22,10 @@
 //! Message times are the sample's `CLOCK_MONOTONIC` publish stamp shifted to wall-clock time
 //! by an offset measured once at start (also stored in the `recorder` metadata record), so
 //! Foxglove shows real dates while the spacing of messages is the monotonic one.
+//!
+//! `supervisor/foxglove/clmr-layout.json` is a Foxglove layout (import it from the layout menu)
+//! plotting these fields; a test checks that every message path in it names a real topic and
+//! field.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -334,7 +338,8 @@ impl Recorder {
     /// every clean stop, SIGINT and SIGTERM included: without it the file has no index.
     pub fn finish(mut self) -> Result<RecorderStats, RecorderError> {
         // The thread is taken only here and in Drop, so it is always present.
-        self.shutdown().unwrap_or(Err(RecorderError::WriterPanicked))
+        self.shutdown()
+            .unwrap_or(Err(RecorderError::WriterPanicked))
     }
 
     /// Stops and joins the writer thread; None if that was done already.
@@ -380,7 +385,11 @@ struct Sink {
 }
 
 impl Sink {
-    fn run(mut self, shared: &Shared, flush_interval: Duration) -> Result<RecorderStats, RecorderError> {
+    fn run(
+        mut self,
+        shared: &Shared,
+        flush_interval: Duration,
+    ) -> Result<RecorderStats, RecorderError> {
         leave_realtime_scheduling();
         loop {
             // Read the flag before draining: every record pushed before finish() set it is then
@@ -508,7 +517,8 @@ fn clock_offset_ns() -> i64 {
     // SAFETY: `ts` is a valid, writable timespec; CLOCK_REALTIME always exists on Linux.
     unsafe { libc::clock_gettime(libc::CLOCK_REALTIME, &mut ts) };
     let after = monotonic_ns();
-    let realtime = ts.tv_sec as i64 * 1_000_000_000 + ts.tv_nsec as i64;
+    // time_t and c_long are i64 on 64-bit Linux.
+    let realtime = ts.tv_sec * 1_000_000_000 + ts.tv_nsec;
     realtime - (before / 2 + after / 2) as i64
 }
 
@@ -702,7 +712,7 @@ impl Json {
 enum Kind {
     Integer,
     Number,
-    String,
+    Text,
     Numbers,
 }
 
@@ -735,9 +745,9 @@ impl TopicDef {
                     Kind::Integer => serde_json::json!({"type": "integer", "description": f.doc}),
                     Kind::Number => serde_json::json!({
                         "type": "number",
-                        "description": format!("{} (null if non-finite, which is never expected)", f.doc),
+                        "description": format!("{}; null if non-finite (never expected)", f.doc),
                     }),
-                    Kind::String => serde_json::json!({"type": "string", "description": f.doc}),
+                    Kind::Text => serde_json::json!({"type": "string", "description": f.doc}),
                     Kind::Numbers => serde_json::json!({
                         "type": "array",
                         "items": {"type": "number"},
@@ -760,7 +770,7 @@ impl TopicDef {
     }
 }
 
-use Kind::{Integer, Number, Numbers, String as Str};
+use Kind::{Integer, Number, Numbers, Text};
 
 const SEQ_DOC: &str = "per-publisher sequence number, +1 per sample: a gap means lost samples";
 const PUBLISH_DOC: &str = "CLOCK_MONOTONIC ns just before the sample was sent";
@@ -773,7 +783,7 @@ const TOPIC_DEFS: [TopicDef; 5] = [
         doc: "Plant state, one per cycle",
         fields: &[
             field("seq", Integer, SEQ_DOC),
-            field("step", Integer, "cycle index k; jumps when realtime cycles are missed"),
+            field("step", Integer, "cycle index k; jumps over missed cycles"),
             field("t_s", Number, "simulated time (s)"),
             field("x", Number, "position x (m)"),
             field("y", Number, "position y (m)"),
@@ -782,13 +792,13 @@ const TOPIC_DEFS: [TopicDef; 5] = [
             field("phi", Number, "wheel rotation angle (rad)"),
             field("v", Number, "forward velocity (m/s)"),
             field("psi_dot", Number, "steering velocity (rad/s)"),
-            field("d1", Number, "disturbance on the v channel"),
-            field("d2", Number, "disturbance on the psi_dot channel"),
+            field("d1", Number, "disturbance, v"),
+            field("d2", Number, "disturbance, psi_dot"),
             field("publish_ns", Integer, PUBLISH_DOC),
-            field("wake_lateness_us", Number, "how late the plant woke (µs, negative if early)"),
-            field("missed_cycles", Integer, "cycles missed so far (cumulative)"),
-            field("failsafe", Integer, "1 while the plant applies its safe torque"),
-            field("flags", Integer, "bit 0 final, bit 1 singular, bit 2 diverged"),
+            field("wake_lateness_us", Number, "wake lateness (µs, < 0 early)"),
+            field("missed_cycles", Integer, "cycles missed so far"),
+            field("failsafe", Integer, "1 while in fail-safe"),
+            field("flags", Integer, "1 final, 2 singular, 4 diverged"),
         ],
     },
     TopicDef {
@@ -797,23 +807,23 @@ const TOPIC_DEFS: [TopicDef; 5] = [
         doc: "Controller answer to one state",
         fields: &[
             field("seq", Integer, SEQ_DOC),
-            field("state_seq", Integer, "seq of the state this torque answers"),
-            field("tau1", Number, "torque on the v channel (N m)"),
-            field("tau2", Number, "torque on the steering channel (N m)"),
-            field("sigma1", Number, "macro variable of the v channel"),
-            field("sigma2", Number, "macro variable of the psi_dot channel"),
+            field("state_seq", Integer, "seq of the answered state"),
+            field("tau1", Number, "drive torque (N m)"),
+            field("tau2", Number, "steering torque (N m)"),
+            field("sigma1", Number, "macro variable, v"),
+            field("sigma2", Number, "macro variable, psi_dot"),
             field("e_v", Number, "velocity error (m/s)"),
-            field("e_psi_dot", Number, "steering velocity error (rad/s)"),
-            field("k1", Number, "gain k of the v channel"),
-            field("k2", Number, "gain k of the psi_dot channel"),
-            field("t1", Number, "time constant T of the v channel (s)"),
-            field("t2", Number, "time constant T of the psi_dot channel (s)"),
-            field("gain_set_id", Integer, "id of the gain set that produced this torque"),
-            field("latency_us", Number, "state publish to torque publish (µs)"),
+            field("e_psi_dot", Number, "psi_dot error (rad/s)"),
+            field("k1", Number, "k, v channel"),
+            field("k2", Number, "k, psi_dot channel"),
+            field("t1", Number, "T, v channel (s)"),
+            field("t2", Number, "T, psi_dot channel (s)"),
+            field("gain_set_id", Integer, "gain set that produced it"),
+            field("latency_us", Number, "state to torque publish (µs)"),
             field("compute_us", Number, "time in the control law (µs)"),
             field("publish_ns", Integer, PUBLISH_DOC),
-            field("state_publish_ns", Integer, "publish_ns of the answered state"),
-            field("receive_ns", Integer, "CLOCK_MONOTONIC ns when the controller took the state"),
+            field("state_publish_ns", Integer, "publish_ns of that state"),
+            field("receive_ns", Integer, "CLOCK_MONOTONIC ns, state taken"),
         ],
     },
     TopicDef {
@@ -823,14 +833,14 @@ const TOPIC_DEFS: [TopicDef; 5] = [
         fields: &[
             field("seq", Integer, "gain-set id (ids increase by one)"),
             field("id", Integer, "gain-set id"),
-            field("k1", Number, "gain k of the v channel"),
-            field("k2", Number, "gain k of the psi_dot channel"),
-            field("t1", Number, "time constant T of the v channel (s)"),
-            field("t2", Number, "time constant T of the psi_dot channel (s)"),
-            field("bumpless", Integer, "1: the integral is re-initialised so sigma does not jump"),
+            field("k1", Number, "k, v channel"),
+            field("k2", Number, "k, psi_dot channel"),
+            field("t1", Number, "T, v channel (s)"),
+            field("t2", Number, "T, psi_dot channel (s)"),
+            field("bumpless", Integer, "1: integral re-initialised"),
             field("source", Integer, "GainSource discriminant"),
-            field("source_name", Str, "GainSource name (FileOrCli, Fuzzy, Gwo) or the raw number"),
-            field("state_seq", Integer, "seq of the state the set was computed from, -1 if none"),
+            field("source_name", Text, "GainSource name or number"),
+            field("state_seq", Integer, "state it came from, -1 if none"),
             field("publish_ns", Integer, PUBLISH_DOC),
         ],
     },
@@ -840,11 +850,11 @@ const TOPIC_DEFS: [TopicDef; 5] = [
         doc: "Lifecycle, fault or refusal event from any process",
         fields: &[
             field("seq", Integer, SEQ_DOC),
-            field("kind", Str, "EventKind name, or the raw number if unknown to the recorder"),
+            field("kind", Text, "EventKind name or number"),
             field("kind_id", Integer, "EventKind discriminant"),
-            field("code", Integer, "kind-specific code (role, exit code, ...)"),
-            field("t_s", Number, "simulated time of the event (s)"),
-            field("text", Str, "message"),
+            field("code", Integer, "kind-specific code"),
+            field("t_s", Number, "simulated time (s)"),
+            field("text", Text, "message"),
             field("values", Numbers, "four kind-specific numbers"),
             field("publish_ns", Integer, PUBLISH_DOC),
         ],
@@ -854,13 +864,13 @@ const TOPIC_DEFS: [TopicDef; 5] = [
         schema_name: "clmr.Timing",
         doc: "Supervisor's running timing measurements",
         fields: &[
-            field("seq", Integer, "timing record number, +1 per record"),
-            field("t_s", Number, "simulated time of the latest state (s)"),
-            field("tick_lateness_p50_us", Number, "median plant wake lateness (µs)"),
-            field("tick_lateness_p99_us", Number, "p99 plant wake lateness (µs)"),
-            field("latency_p50_us", Number, "median state to torque latency (µs)"),
-            field("latency_p99_us", Number, "p99 state to torque latency (µs)"),
-            field("compute_p50_us", Number, "median controller compute time (µs)"),
+            field("seq", Integer, "record number, +1 each"),
+            field("t_s", Number, "simulated time (s)"),
+            field("tick_lateness_p50_us", Number, "median wake lateness (µs)"),
+            field("tick_lateness_p99_us", Number, "p99 wake lateness (µs)"),
+            field("latency_p50_us", Number, "median state to torque (µs)"),
+            field("latency_p99_us", Number, "p99 state to torque (µs)"),
+            field("compute_p50_us", Number, "median compute (µs)"),
             field("deadline_misses", Integer, "deadline misses so far"),
             field("failsafe_cycles", Integer, "fail-safe cycles so far"),
             field("samples_lost", Integer, "samples lost so far"),
@@ -958,7 +968,11 @@ mod tests {
                 bumpless: 1,
                 source: id as u32 + 1, // Fuzzy, Gwo, then an unknown source
                 publish_ns: monotonic_ns(),
-                state_seq: if id == 0 { GainSample::NOT_FROM_STATE } else { id * 10 },
+                state_seq: if id == 0 {
+                    GainSample::NOT_FROM_STATE
+                } else {
+                    id * 10
+                },
             };
             assert!(rec.push(Record::Gains(g)));
         }
@@ -997,7 +1011,10 @@ mod tests {
             assert_eq!(schema.name, def.schema_name);
             assert_eq!(schema.encoding, "jsonschema");
             let parsed: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
-            assert_eq!(parsed["properties"].as_object().unwrap().len(), def.fields.len());
+            assert_eq!(
+                parsed["properties"].as_object().unwrap().len(),
+                def.fields.len()
+            );
         }
         assert_gap_free(&messages[0]);
 
@@ -1012,7 +1029,10 @@ mod tests {
         assert_eq!(g[0]["source_name"], "Fuzzy");
         assert_eq!(g[2]["source_name"], "3");
         assert_eq!(g[2]["seq"], 2);
-        assert_eq!((&g[0]["state_seq"], &g[1]["state_seq"]), (&(-1).into(), &10.into()));
+        assert_eq!(
+            (&g[0]["state_seq"], &g[1]["state_seq"]),
+            (&(-1).into(), &10.into())
+        );
         let e = json(&messages[3][0]);
         assert_eq!(e["kind"], "Started");
         assert_eq!(e["text"], "go \"now\"");
@@ -1030,7 +1050,9 @@ mod tests {
             assert_eq!(m.log_time, m.publish_time);
         }
 
-        let summary = mcap::Summary::read(&bytes).unwrap().expect("summary present");
+        let summary = mcap::Summary::read(&bytes)
+            .unwrap()
+            .expect("summary present");
         let st = summary.stats.as_ref().unwrap();
         assert_eq!(st.message_count, stats.recorded_total());
         assert_eq!((st.channel_count, st.schema_count), (5, 5));
@@ -1080,14 +1102,19 @@ mod tests {
                 let ok = match f.kind {
                     Kind::Integer => v.is_u64() || v.is_i64(),
                     Kind::Number => v.is_number(),
-                    Kind::String => v.is_string(),
-                    Kind::Numbers => v.as_array().is_some_and(|a| a.iter().all(|x| x.is_number())),
+                    Kind::Text => v.is_string(),
+                    Kind::Numbers => v
+                        .as_array()
+                        .is_some_and(|a| a.iter().all(|x| x.is_number())),
                 };
                 assert!(ok, "{}.{} = {v}", def.topic, f.name);
             }
             let schema = def.json_schema();
             assert_eq!(schema["title"], def.schema_name);
-            assert_eq!(schema["required"].as_array().unwrap().len(), def.fields.len());
+            assert_eq!(
+                schema["required"].as_array().unwrap().len(),
+                def.fields.len()
+            );
         }
         let timing_fields: Vec<String> = serde_json::to_value(TimingRecord::default())
             .unwrap()
@@ -1146,7 +1173,10 @@ mod tests {
         let bytes = std::fs::read(&path).unwrap();
         let (messages, error) = read_messages(&bytes);
         assert!(error.is_none());
-        let seqs: Vec<u64> = messages[0].iter().map(|m| json(m)["seq"].as_u64().unwrap()).collect();
+        let seqs: Vec<u64> = messages[0]
+            .iter()
+            .map(|m| json(m)["seq"].as_u64().unwrap())
+            .collect();
         assert!(seqs.windows(2).all(|w| w[0] < w[1]));
         std::fs::remove_file(&path).ok();
     }
@@ -1160,7 +1190,9 @@ mod tests {
         }
         drop(rec);
         let bytes = std::fs::read(&path).unwrap();
-        let summary = mcap::Summary::read(&bytes).unwrap().expect("summary present");
+        let summary = mcap::Summary::read(&bytes)
+            .unwrap()
+            .expect("summary present");
         assert_eq!(summary.stats.unwrap().message_count, 10);
         std::fs::remove_file(&path).ok();
     }
@@ -1173,6 +1205,65 @@ mod tests {
         };
         let err = Recorder::start(&temp_path("zero"), options).err().unwrap();
         assert!(matches!(err, RecorderError::ZeroCapacity));
+    }
+
+    /// Every message path of the shipped Foxglove layout names a real topic and field, and
+    /// every panel it places is configured.
+    #[test]
+    fn foxglove_layout_matches_the_topics() {
+        fn walk<'a>(v: &'a serde_json::Value, paths: &mut Vec<&'a str>, panels: &mut Vec<&'a str>) {
+            match v {
+                serde_json::Value::Object(map) => {
+                    for (key, value) in map {
+                        match (key.as_str(), value.as_str()) {
+                            ("value" | "topicPath", Some(p)) => paths.push(p),
+                            ("first" | "second" | "layout", Some(p)) => panels.push(p),
+                            _ => walk(value, paths, panels),
+                        }
+                    }
+                }
+                serde_json::Value::Array(items) => {
+                    items.iter().for_each(|item| walk(item, paths, panels))
+                }
+                _ => {}
+            }
+        }
+        let layout: serde_json::Value =
+            serde_json::from_str(include_str!("../foxglove/clmr-layout.json")).unwrap();
+        for key in [
+            "configById",
+            "globalVariables",
+            "userNodes",
+            "playbackConfig",
+            "layout",
+        ] {
+            assert!(layout.get(key).is_some(), "layout lacks {key}");
+        }
+        let (mut paths, mut panels) = (Vec::new(), Vec::new());
+        walk(&layout, &mut paths, &mut panels);
+        assert!(paths.len() >= 10, "{paths:?}");
+        for path in paths {
+            let (topic, field) = path.split_once('.').unwrap_or((path, ""));
+            let def = TOPIC_DEFS.iter().find(|d| d.topic == topic);
+            let def = def.unwrap_or_else(|| panic!("{path}: no topic {topic}"));
+            assert!(
+                field.is_empty() || def.fields.iter().any(|f| f.name == field),
+                "{path}: {topic} has no field {field}"
+            );
+        }
+        let config = layout["configById"].as_object().unwrap();
+        for panel in &panels {
+            assert!(
+                config.contains_key(*panel),
+                "{panel} is placed but not configured"
+            );
+        }
+        for id in config.keys() {
+            assert!(
+                panels.contains(&id.as_str()),
+                "{id} is configured but not placed"
+            );
+        }
     }
 
     const CRASH_ENV: &str = "CLMR_RECORDER_CRASH_FILE";
@@ -1197,7 +1288,8 @@ mod tests {
             rec.push(Record::State(state(seq)));
             rec.push(Record::Torque(torque(seq)));
             // A write error means the parent is gone: stop.
-            if seq % 10 == 9 && (writeln!(out, "pushed {}", seq + 1).is_err() || out.flush().is_err())
+            if seq % 10 == 9
+                && (writeln!(out, "pushed {}", seq + 1).is_err() || out.flush().is_err())
             {
                 break;
             }
@@ -1210,7 +1302,12 @@ mod tests {
     fn sigkill_loses_at_most_one_flush_interval() {
         let path = temp_path("sigkill");
         let mut child = Command::new(std::env::current_exe().unwrap())
-            .args(["recorder::tests::crash_child", "--exact", "--ignored", "--nocapture"])
+            .args([
+                "recorder::tests::crash_child",
+                "--exact",
+                "--ignored",
+                "--nocapture",
+            ])
             .env(CRASH_ENV, &path)
             .stdout(Stdio::piped())
             .stderr(Stdio::null())
@@ -1247,8 +1344,14 @@ mod tests {
         );
         assert_gap_free(&messages[0]);
         // At most one flush interval (~250 pairs at 1 kHz) plus scheduling slack is lost.
-        assert!(states + 400 > pushed, "{states} of {pushed} states survived");
-        assert!(torques + 400 > pushed, "{torques} of {pushed} torques survived");
+        assert!(
+            states + 400 > pushed,
+            "{states} of {pushed} states survived"
+        );
+        assert!(
+            torques + 400 > pushed,
+            "{torques} of {pushed} torques survived"
+        );
         assert!(states <= pushed + 50);
     }
 }

@@ -51,7 +51,7 @@ const LIMIT: f64 = 1e300;
 const LYAPUNOV_FLOOR: f64 = 1e-16;
 /// The widest log axis, 200 decades; anything below its bottom is drawn on it.
 const MAX_LOG_RATIO: f64 = 1e200;
-/// Where an empty latency bucket is drawn: one decade-fraction below a single count.
+/// Where an empty latency bucket is drawn: below a single count, so 1 stays distinguishable.
 const COUNT_FLOOR: f64 = 0.5;
 
 const FONT: &str = "sans-serif";
@@ -60,6 +60,7 @@ const Y_LABEL_AREA: u32 = 80;
 const X_LABEL_AREA: u32 = 30;
 const X_LABEL_AREA_WITH_DESC: u32 = 56;
 const LEGEND_FONT: u32 = 15;
+const LINE_WIDTH: u32 = 2;
 
 /// Tableau 10: distinguishable, and still readable when printed in grey.
 const PALETTE: [RGBColor; 10] = [
@@ -165,14 +166,7 @@ pub fn write_run_plots(
         .map(|r| {
             let l = 0.5 * (r.sigma[0] * r.sigma[0] + r.sigma[1] * r.sigma[1]);
             // Finite σ can still square to +inf; that is "huge", not "missing".
-            (
-                r.t,
-                if l.is_nan() {
-                    LYAPUNOV_FLOOR
-                } else {
-                    l.clamp(LYAPUNOV_FLOOR, LIMIT)
-                },
-            )
+            (r.t, l.clamp(LYAPUNOV_FLOOR, LIMIT))
         });
     let panel = Panel::new("L = ½(σ₁² + σ₂²)")
         .log_y(LYAPUNOV_FLOOR)
@@ -425,8 +419,9 @@ fn time_series(rows: &[TraceRow], f: fn(&TraceRow) -> f64) -> Vec<(f64, f64)> {
     decimate(rows.iter().map(|r| (r.t, f(r))), MAX_POINTS)
 }
 
-/// Keeps the minimum and maximum of each of `max_points / 2` index buckets, in time order, so
-/// the drawn envelope is exactly the data's; non-finite points are dropped first.
+/// Keeps the minimum and maximum of each index bucket, in time order, so the drawn envelope is
+/// exactly the data's; the first and last points are kept too, so a time axis still spans the
+/// whole run. Non-finite points are dropped first.
 fn decimate(points: impl IntoIterator<Item = (f64, f64)>, max_points: usize) -> Vec<(f64, f64)> {
     let finite: Vec<(f64, f64)> = points
         .into_iter()
@@ -436,10 +431,15 @@ fn decimate(points: impl IntoIterator<Item = (f64, f64)>, max_points: usize) -> 
     if finite.len() <= max_points {
         return finite;
     }
-    let buckets = (max_points / 2).max(1);
-    let size = finite.len().div_ceil(buckets);
-    let mut out = Vec::with_capacity(2 * buckets);
-    for chunk in finite.chunks(size) {
+    let (first, inner, last) = match finite.as_slice() {
+        [first, inner @ .., last] => (*first, inner, *last),
+        _ => return finite,
+    };
+    let buckets = (max_points.saturating_sub(2) / 2).max(1);
+    let size = inner.len().div_ceil(buckets).max(1);
+    let mut out = Vec::with_capacity(2 * buckets + 2);
+    out.push(first);
+    for chunk in inner.chunks(size) {
         let (mut lo, mut hi) = (0, 0);
         for (i, p) in chunk.iter().enumerate() {
             if p.1 < chunk[lo].1 {
@@ -449,12 +449,13 @@ fn decimate(points: impl IntoIterator<Item = (f64, f64)>, max_points: usize) -> 
                 hi = i;
             }
         }
-        let (first, second) = (lo.min(hi), lo.max(hi));
-        out.push(chunk[first]);
-        if second != first {
-            out.push(chunk[second]);
+        let (a, b) = (lo.min(hi), lo.max(hi));
+        out.push(chunk[a]);
+        if b != a {
+            out.push(chunk[b]);
         }
     }
+    out.push(last);
     out
 }
 
@@ -586,7 +587,6 @@ struct Series {
     label: Option<String>,
     color: RGBColor,
     stroke: Stroke,
-    width: u32,
     markers: bool,
     points: Vec<(f64, f64)>,
 }
@@ -597,7 +597,6 @@ impl Series {
             label: None,
             color,
             stroke: Stroke::Solid,
-            width: 2,
             markers: false,
             points,
         }
@@ -617,12 +616,14 @@ impl Series {
         self
     }
 
-    /// Total variation: large for a series that switches sign every sample.
+    /// Mean step between points: large for a series that switches sign every sample.
     fn roughness(&self) -> f64 {
-        self.points
+        let total: f64 = self
+            .points
             .windows(2)
             .map(|w| (w[1].1 - w[0].1).abs())
-            .sum()
+            .sum();
+        total / self.points.len().max(1) as f64
     }
 
     fn with_markers(mut self) -> Self {
@@ -634,7 +635,7 @@ impl Series {
         ShapeStyle {
             color: self.color.to_rgba(),
             filled: false,
-            stroke_width: self.width,
+            stroke_width: LINE_WIDTH,
         }
     }
 }
@@ -1166,7 +1167,7 @@ where
         let anno = match series.stroke {
             // plotters fills a wide polyline as one polygon, which a zigzag (chattering) path
             // turns into spikes and holes; separate segments cannot self-intersect.
-            Stroke::Solid if series.width > 1 => {
+            Stroke::Solid => {
                 let clipped: Vec<(f64, f64)> = points.collect();
                 chart.draw_series(
                     clipped
@@ -1174,7 +1175,6 @@ where
                         .map(|w| PathElement::new(vec![w[0], w[1]], style)),
                 )?
             }
-            Stroke::Solid => chart.draw_series(LineSeries::new(points, style))?,
             Stroke::Dashed => chart.draw_series(DashedLineSeries::new(points, 9, 6, style))?,
         };
         if let Some(label) = &series.label {
@@ -1187,6 +1187,18 @@ where
                     DashedPathElement::new(vec![(x, y), (x + 26, y)], 6, 4, style)
                 }),
             };
+        }
+        // A series that never leaves one point would otherwise draw nothing at all.
+        let single = series
+            .points
+            .first()
+            .filter(|p| series.points.iter().all(|q| q == *p));
+        if let Some(p) = single.filter(|_| !series.markers) {
+            chart.draw_series(std::iter::once(Circle::new(
+                inside(p),
+                4,
+                series.color.filled(),
+            )))?;
         }
         if series.markers {
             let dot = series.color.filled();
@@ -1246,7 +1258,8 @@ where
     Ok(())
 }
 
-/// The plot corner whose legend box would cover the fewest line segments and markers.
+/// The legend position (corners preferred) whose box would cover the fewest line segments and
+/// markers.
 fn legend_corner(
     area: &Area,
     panel: &Panel,
@@ -1266,7 +1279,7 @@ fn legend_corner(
     let bw = f64::from(text_w + 34 + 16 + 5) / f64::from(plot_w.max(1));
     let bh = f64::from(text_h + 16 + 5) / f64::from(plot_h.max(1));
     let (mx, my) = (0.5 - bw / 2.0, 0.5 - bh / 2.0);
-    // Corners first: on a tie they are where a reader looks for a legend.
+    // Corners first: on a tie they win, being where a reader looks for a legend.
     let corners = [
         (
             SeriesLabelPosition::UpperRight,
@@ -1503,6 +1516,16 @@ mod tests {
         );
     }
 
+    /// Copies plots to $TUNER_PLOTS_KEEP, if set, for looking at them after the test.
+    fn keep(paths: &[PathBuf], prefix: &str) {
+        if let Ok(keep) = std::env::var("TUNER_PLOTS_KEEP") {
+            for path in paths {
+                let name = format!("{prefix}{}", path.file_name().unwrap().to_string_lossy());
+                std::fs::copy(path, Path::new(&keep).join(name)).unwrap();
+            }
+        }
+    }
+
     fn dir() -> tempfile::TempDir {
         tempfile::Builder::new()
             .prefix("tuner-plots-")
@@ -1535,31 +1558,40 @@ mod tests {
         for path in &paths {
             assert_png(path, 15_000);
         }
-        if let Ok(keep) = std::env::var("TUNER_PLOTS_KEEP") {
-            for path in &paths {
-                std::fs::copy(path, Path::new(&keep).join(path.file_name().unwrap())).unwrap();
-            }
-        }
+        keep(&paths, "");
     }
 
     #[test]
     fn degenerate_traces_do_not_panic() {
         let dir = dir();
-        for path in write_run_plots(&dir.path().join("empty"), &[], "").unwrap() {
-            assert_png(&path, 1_000);
+        let paths = write_run_plots(&dir.path().join("empty"), &[], "").unwrap();
+        for path in &paths {
+            assert_png(path, 1_000);
         }
-        let constant = vec![
+        keep(&paths, "empty_");
+        let constant: Vec<TraceRow> = (0..500)
+            .map(|i| TraceRow {
+                t: i as f64 * 1e-3,
+                v: [2.0, 2.0],
+                v_d: [2.0, 0.0],
+                gains: [455.0, 497.0, 0.004, 0.003],
+                ..Default::default()
+            })
+            .collect();
+        let frozen = vec![
             TraceRow {
                 t: 1.0,
                 v: [2.0, 2.0],
-                gains: [455.0, 497.0, 0.004, 0.003],
                 ..Default::default()
             };
             500
         ];
-        for path in write_run_plots(&dir.path().join("constant"), &constant, "constant").unwrap() {
-            assert_png(&path, 1_000);
+        write_run_plots(&dir.path().join("frozen"), &frozen, "frozen clock").unwrap();
+        let paths = write_run_plots(&dir.path().join("constant"), &constant, "constant").unwrap();
+        for path in &paths {
+            assert_png(path, 1_000);
         }
+        keep(&paths, "constant_");
         let one = [TraceRow {
             t: 0.0,
             pose: [1.0, 2.0, 0.0, 0.0],
@@ -1579,9 +1611,11 @@ mod tests {
                 _ => row.gains[2] = -1e-300,
             }
         }
-        for path in write_run_plots(&dir.path().join("wild"), &wild, "wild").unwrap() {
-            assert_png(&path, 1_000);
+        let paths = write_run_plots(&dir.path().join("wild"), &wild, "wild").unwrap();
+        for path in &paths {
+            assert_png(path, 1_000);
         }
+        keep(&paths, "wild_");
     }
 
     #[test]
@@ -1636,11 +1670,7 @@ mod tests {
         for path in write_overlay_plots(&dir.path().join("none"), &[], "").unwrap() {
             assert_png(&path, 1_000);
         }
-        if let Ok(keep) = std::env::var("TUNER_PLOTS_KEEP") {
-            for path in &paths {
-                std::fs::copy(path, Path::new(&keep).join(path.file_name().unwrap())).unwrap();
-            }
-        }
+        keep(&paths, "");
     }
 
     #[test]
@@ -1677,6 +1707,7 @@ mod tests {
         let path = dir.path().join("latency.png");
         write_latency_histogram(&path, "process run", &series).unwrap();
         assert_png(&path, 15_000);
+        keep(std::slice::from_ref(&path), "");
         write_latency_histogram(&path, "", &[]).unwrap();
         assert_png(&path, 1_000);
         let single = [LatencySeries {
@@ -1684,14 +1715,6 @@ mod tests {
             buckets: vec![(7.0, u64::MAX)],
         }];
         write_latency_histogram(&path, "single", &single).unwrap();
-        if let Ok(keep) = std::env::var("TUNER_PLOTS_KEEP") {
-            write_latency_histogram(
-                &Path::new(&keep).join("latency.png"),
-                "process run",
-                &series,
-            )
-            .unwrap();
-        }
     }
 
     #[test]
@@ -1703,9 +1726,7 @@ mod tests {
             .collect();
         write_convergence_plot(&path, "GWO", &curve, "best ITSE").unwrap();
         assert_png(&path, 10_000);
-        if let Ok(keep) = std::env::var("TUNER_PLOTS_KEEP") {
-            std::fs::copy(&path, Path::new(&keep).join("convergence.png")).unwrap();
-        }
+        keep(std::slice::from_ref(&path), "");
         for curve in [
             vec![],
             vec![1.0],
@@ -1726,7 +1747,11 @@ mod tests {
         let thinned = decimate(chatter.iter().copied(), MAX_POINTS);
         assert!(thinned.len() <= MAX_POINTS);
         // Every bucket still swings the full ±1, so the band is drawn, not a flat line.
-        assert!(thinned
+        assert_eq!(
+            (thinned[0], thinned[thinned.len() - 1]),
+            (chatter[0], chatter[9_999])
+        );
+        assert!(thinned[1..thinned.len() - 1]
             .chunks(2)
             .all(|pair| pair.len() == 2 && pair[0].1 * pair[1].1 < 0.0));
         assert!(

@@ -1,0 +1,29 @@
+//! The `supervisor` command line.
+
+use clap::{Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "supervisor",
+    version,
+    about = "Runs the CLMR control stack: plant and controller processes over iceoryx2 at 1 kHz"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Launch plant and controller, run a scenario, record run.mcap and write the run folder.
+    Run(crate::run::SupervisorRunArgs),
+    /// Hand a gain set to a running stack (bumpless by default).
+    Gains(crate::handover::GainsArgs),
+}
+
+pub fn run(cli: Cli) -> anyhow::Result<i32> {
+    match cli.command {
+        Command::Run(args) => crate::run::run(&args),
+        Command::Gains(args) => crate::handover::run(&args),
+    }
+}

@@ -1,0 +1,137 @@
+//! `supervisor gains`: hands a gain set to a running stack, bumpless by default (DESIGN.md §6).
+//!
+//! The set goes straight onto the run's `gains` service; the controller applies it at the start
+//! of its next cycle and answers with a GainSetApplied or GainSetRefused event, which this
+//! command waits for and prints.
+
+use crate::run::read_run_info;
+use anyhow::Context;
+use clap::Args;
+use shared::ipc::{self, Inlet, Outlet, Role, RunId, Topic};
+use shared::wire::{EventKind, GainSample, GainSource};
+use shared::{ConfigError, GainFile, GainSet};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+#[derive(Debug, Clone, Args)]
+pub struct GainsArgs {
+    /// The run folder printed by `supervisor run`, or its run id.
+    #[arg(long)]
+    pub run: String,
+    /// k1,k2,t1,t2
+    #[arg(long, conflicts_with = "gains_file")]
+    pub gains: Option<String>,
+    /// A gain file (e.g. from `tuner gwo`).
+    #[arg(long)]
+    pub gains_file: Option<PathBuf>,
+    /// Apply as is, without re-initialising the integral (σ may jump).
+    #[arg(long)]
+    pub no_bumpless: bool,
+    /// Send without checking here first (to exercise the controller's own refusal).
+    #[arg(long, hide = true)]
+    pub unchecked: bool,
+    /// How long to wait for the controller's answer (ms).
+    #[arg(long, default_value_t = 3000)]
+    pub timeout_ms: u64,
+}
+
+fn raw_list(text: &str) -> Result<[f64; 4], ConfigError> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != 4 {
+        return Err(ConfigError::new(
+            "command line",
+            "--gains",
+            "expected k1,k2,t1,t2",
+        ));
+    }
+    let mut out = [0.0; 4];
+    for (i, p) in parts.iter().enumerate() {
+        out[i] = p.parse().map_err(|_| {
+            ConfigError::new(
+                "command line",
+                format!("--gains {}", ["k1", "k2", "t1", "t2"][i]),
+                format!("`{p}` is not a number"),
+            )
+        })?;
+    }
+    Ok(out)
+}
+
+fn gains_from(args: &GainsArgs) -> Result<[f64; 4], ConfigError> {
+    match (&args.gains, &args.gains_file) {
+        (Some(list), _) if args.unchecked => raw_list(list),
+        (Some(list), _) => GainSet::parse_list(list)
+            .map(|g| g.to_array())
+            .map_err(|e| {
+                ConfigError::new("command line", format!("--gains {}", e.field), e.reason)
+            }),
+        (None, Some(path)) => GainFile::load(path).map(|f| f.gains().to_array()),
+        (None, None) => Err(ConfigError::new(
+            "command line",
+            "--gains",
+            "give --gains k1,k2,t1,t2 or --gains-file FILE",
+        )),
+    }
+}
+
+fn run_id_of(run: &str) -> anyhow::Result<RunId> {
+    let path = Path::new(run);
+    if path.is_dir() {
+        let info = read_run_info(path)?;
+        return Ok(RunId::new(&info.run_id)?);
+    }
+    RunId::new(run).map_err(|e| {
+        ConfigError::new(
+            "command line",
+            "--run",
+            format!("`{run}` is neither a run folder nor a run id: {e}"),
+        )
+        .into()
+    })
+}
+
+pub fn run(args: &GainsArgs) -> anyhow::Result<i32> {
+    let gains = gains_from(args)?;
+    let run_id = run_id_of(&args.run)?;
+    let node = ipc::create_node(&run_id, Role::Supervisor)?;
+    let events: Inlet<shared::wire::EventSample> =
+        Inlet::open(&node, &run_id, Topic::Events, Role::Supervisor)?;
+    let outlet: Outlet<GainSample> = Outlet::open(&node, &run_id, Topic::Gains, Role::Supervisor)?;
+    let sent = outlet
+        .send(GainSample {
+            gains,
+            bumpless: (!args.no_bumpless) as u32,
+            source: GainSource::FileOrCli as u32,
+            state_seq: GainSample::NOT_FROM_STATE,
+            ..Default::default()
+        })
+        .context("sending the gain set")?;
+    let deadline = Instant::now() + Duration::from_millis(args.timeout_ms);
+    while Instant::now() < deadline {
+        let mut answer = None;
+        events.drain(|e| {
+            if matches!(
+                e.kind(),
+                Ok(EventKind::GainSetApplied | EventKind::GainSetRefused)
+            ) && e.code == sent.id as i32
+            {
+                answer = Some(e);
+            }
+        })?;
+        if let Some(e) = answer {
+            println!("{}", e.text());
+            return Ok(if e.kind() == Ok(EventKind::GainSetApplied) {
+                0
+            } else {
+                2
+            });
+        }
+        let _ = events
+            .listener()
+            .timed_wait(|_| {}, Duration::from_millis(20));
+    }
+    anyhow::bail!(
+        "no answer from the controller of run {run_id} within {} ms (is the run still going?)",
+        args.timeout_ms
+    )
+}

@@ -1,0 +1,694 @@
+//! `supervisor run`: the main job. Launches plant and controller for one scenario, watches them,
+//! records every sample to MCAP, measures timing, and writes the run folder.
+//!
+//! The supervisor is never on the loop's critical path: plant and controller talk directly, the
+//! supervisor only listens (and, with the fuzzy scheduler, sends gain sets), and its recording
+//! goes through a lock-free queue to a writer thread.
+
+use crate::launch::{sibling_binary, ChildProcess};
+use crate::recorder::{Record, Recorder, RecorderOptions, TimingRecord};
+use crate::timing::LatencyHistogram;
+use anyhow::Context;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use plant::process::Mode;
+use shared::ipc::{self, CallbackProgression, Role, RunId, SupervisorPorts, Turn};
+use shared::report::{GainSetUse, LoopAllocations, RealtimeGranted, SampleCounts, Timing};
+use shared::wire::{EventKind, EventSample, StateSample, TorqueSample};
+use shared::{Outcome, Report, Status, TraceRow};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+use tuner::cli::{print_summary, ResolvedRun, RunArgs};
+use tuner::output::{run_directory, write_run, OutputOptions};
+
+#[derive(Debug, Clone, Args)]
+pub struct SupervisorRunArgs {
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// realtime: simulated time follows the wall clock; lockstep: deterministic, equal to `tuner sim`.
+    #[arg(long, value_enum, default_value = "realtime")]
+    pub mode: Mode,
+    /// Output folder (default: runs/run-<scenario>-<time>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Ask for SCHED_FIFO, CPU affinity and mlockall for every process, and report what was granted.
+    #[arg(long)]
+    pub rt: bool,
+    /// The plant busy-waits the last microseconds before each deadline.
+    #[arg(long, default_value_t = 0)]
+    pub spin_us: u64,
+    /// The plant brakes on its own after this many on-time cycles without fresh torque.
+    #[arg(long, default_value_t = 3)]
+    pub failsafe_after: u32,
+    #[arg(long)]
+    pub no_plots: bool,
+    #[arg(long)]
+    pub no_trace: bool,
+    /// Do not record run.mcap (to measure what recording costs).
+    #[arg(long)]
+    pub no_mcap: bool,
+}
+
+/// What `run.json` in the run folder says, so `supervisor gains --run DIR` finds the stack.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct RunInfo {
+    pub run_id: String,
+    pub supervisor_pid: u32,
+    pub plant_pid: u32,
+    pub controller_pid: u32,
+    pub scenario: String,
+    pub mode: String,
+    pub law: String,
+}
+
+pub fn read_run_info(dir: &Path) -> anyhow::Result<RunInfo> {
+    let path = dir.join("run.json");
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{} is not a run.json", path.display()))
+}
+
+/// How long the plant may stay silent before the supervisor calls it hung: well above the
+/// host's stalls (80-175 ms).
+const PLANT_SILENCE_LIMIT: Duration = Duration::from_secs(2);
+
+pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
+    let resolved = args.run.resolve()?;
+    let run_id = RunId::generate();
+    let dir = run_directory(
+        args.out.as_deref(),
+        &format!("run-{}", resolved.scenario.name),
+    )?;
+    let scenario_path = dir.join("scenario.toml");
+    std::fs::write(
+        &scenario_path,
+        toml::to_string(&resolved.scenario).context("serialising the scenario")?,
+    )
+    .with_context(|| format!("cannot write {}", scenario_path.display()))?;
+
+    let node = ipc::create_node(&run_id, Role::Supervisor)?;
+    let ports = SupervisorPorts::open(&node, &run_id)?;
+    ports.announce_ready()?;
+    let granted = if args.rt {
+        shared::realtime::request_realtime(40, Some(0))
+    } else {
+        RealtimeGranted::default()
+    };
+
+    let recorder = if args.no_mcap {
+        None
+    } else {
+        let mut metadata = BTreeMap::new();
+        metadata.insert("run_id".to_string(), run_id.to_string());
+        metadata.insert(
+            "scenario".to_string(),
+            toml::to_string(&resolved.scenario).unwrap_or_default(),
+        );
+        metadata.insert("law".to_string(), resolved.law.name().to_string());
+        metadata.insert("gains".to_string(), resolved.gains.to_string());
+        metadata.insert("gain_source".to_string(), resolved.gain_source.clone());
+        metadata.insert("mode".to_string(), args.mode.name().to_string());
+        Some(Recorder::start(
+            &dir.join("run.mcap"),
+            RecorderOptions {
+                metadata,
+                ..Default::default()
+            },
+        )?)
+    };
+
+    let scenario_arg = scenario_path.display().to_string();
+    let g = resolved.gains;
+    let mut controller_args = vec![
+        "--run-id".into(),
+        run_id.to_string(),
+        "--scenario".into(),
+        scenario_arg.clone(),
+        "--law".into(),
+        resolved.law.name().into(),
+        "--gains".into(),
+        format!("{},{},{},{}", g.k1, g.k2, g.t1, g.t2),
+    ];
+    let mut plant_args = vec![
+        "--run-id".into(),
+        run_id.to_string(),
+        "--scenario".into(),
+        scenario_arg,
+        "--mode".into(),
+        args.mode.name().into(),
+        "--spin-us".into(),
+        args.spin_us.to_string(),
+        "--failsafe-after".into(),
+        args.failsafe_after.to_string(),
+    ];
+    if args.rt {
+        let cpu = std::thread::available_parallelism()
+            .map(|n| n.get() - 1)
+            .unwrap_or(0)
+            .to_string();
+        controller_args.extend(["--rt".into(), "--cpu".into(), cpu.clone()]);
+        plant_args.extend(["--rt".into(), "--cpu".into(), cpu]);
+    }
+    let mut controller = ChildProcess::spawn(
+        "controller",
+        &sibling_binary("controller")?,
+        &controller_args,
+    )?;
+    let mut plant = ChildProcess::spawn("plant", &sibling_binary("plant")?, &plant_args)?;
+    let info = RunInfo {
+        run_id: run_id.to_string(),
+        supervisor_pid: std::process::id(),
+        plant_pid: plant.pid(),
+        controller_pid: controller.pid(),
+        scenario: resolved.scenario.name.clone(),
+        mode: args.mode.name().to_string(),
+        law: resolved.law.name().to_string(),
+    };
+    std::fs::write(
+        dir.join("run.json"),
+        serde_json::to_string_pretty(&info)? + "\n",
+    )?;
+    eprintln!(
+        "run {} ({} mode): {}",
+        run_id,
+        args.mode.name(),
+        dir.display()
+    );
+
+    let mut collector = Collector::new(&resolved, recorder);
+    let end = watch(&node, &ports, &mut collector, &mut plant, &mut controller)?;
+    collector.progress.finish_and_clear();
+
+    // Children stop by themselves after the final sample; make sure, then collect their last words.
+    let grace = Duration::from_secs(2);
+    plant.wait_for(grace);
+    controller.wait_for(grace);
+    let tail_until = Instant::now() + Duration::from_millis(300);
+    while Instant::now() < tail_until
+        && !(collector.plant_stopped.is_some() && collector.controller_stopped.is_some())
+    {
+        drain(&ports, &mut collector)?;
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    drain(&ports, &mut collector)?;
+    plant.stop(Duration::from_millis(500));
+    controller.stop(Duration::from_millis(500));
+
+    let state_stats = ports.state.stats();
+    let torque_stats = ports.torque.stats();
+    let recorder_stats = match collector.recorder.take() {
+        Some(r) => Some(r.finish().context("finishing run.mcap")?),
+        None => None,
+    };
+
+    let outcome = collector.outcome(&end);
+    let (rows, metrics) = collector.trace_and_metrics();
+    let published =
+        state_stats.received + state_stats.lost + torque_stats.received + torque_stats.lost;
+    let recorded = recorder_stats
+        .as_ref()
+        .map(|s| s.recorded[0] + s.recorded[1])
+        .unwrap_or(0);
+    let samples = SampleCounts {
+        published,
+        recorded,
+        dropped: state_stats.lost
+            + torque_stats.lost
+            + recorder_stats.as_ref().map(|s| s.dropped).unwrap_or(0),
+    };
+    let timing = collector.timing(granted);
+    let report = Report {
+        scenario: resolved.scenario.name.clone(),
+        law: resolved.law.name().to_string(),
+        scheduler: "fixed".to_string(),
+        mode: args.mode.name().to_string(),
+        dt_s: resolved.scenario.dt_s,
+        duration_s: resolved.scenario.duration_s,
+        cycles: rows.len() as u64,
+        initial_gains: resolved.gains,
+        outcome,
+        metrics,
+        timing: Some(timing),
+        samples: Some(samples),
+        faults: Vec::new(),
+        gain_sets: collector.gain_sets.clone(),
+    };
+    let files = write_run(
+        &dir,
+        &report,
+        &rows,
+        OutputOptions {
+            trace: !args.no_trace,
+            plots: !args.no_plots,
+        },
+    )?;
+    if !args.no_plots {
+        collector.write_latency_plot(&dir.join("latency.png"))?;
+    }
+    print_summary(&report);
+    print_timing(&report);
+    println!("run folder: {}", files.dir.display());
+    if report.outcome.status != Status::Completed {
+        eprintln!(
+            "{}: {}",
+            status_name(report.outcome.status),
+            report.outcome.message
+        );
+    }
+    Ok(report.outcome.status.exit_code())
+}
+
+/// Why the watch loop ended.
+#[derive(Debug)]
+enum WatchEnd {
+    Final,
+    Terminated,
+    PlantDied(String),
+    PlantHung,
+}
+
+fn watch(
+    node: &ipc::StackNode,
+    ports: &SupervisorPorts,
+    collector: &mut Collector,
+    plant: &mut ChildProcess,
+    controller: &mut ChildProcess,
+) -> anyhow::Result<WatchEnd> {
+    let ws = ipc::waitset()?;
+    let _state_guard = ws
+        .attach_notification(&ports.state)
+        .map_err(ipc::iox("attach state"))?;
+    let _torque_guard = ws
+        .attach_notification(&ports.torque)
+        .map_err(ipc::iox("attach torque"))?;
+    let _events_guard = ws
+        .attach_notification(&ports.events_in)
+        .map_err(ipc::iox("attach events"))?;
+    let _gains_guard = ws
+        .attach_notification(&ports.gains_in)
+        .map_err(ipc::iox("attach gains"))?;
+    let mut controller_reported = false;
+    loop {
+        let mut failure = None;
+        let turn = ipc::wait_turn(&ws, node, Duration::from_millis(20), |_| {
+            // Drain every inlet whatever fired: the WaitSet spins on undrained listeners.
+            if let Err(e) = drain(ports, collector) {
+                failure = Some(e);
+                return CallbackProgression::Stop;
+            }
+            CallbackProgression::Continue
+        })?;
+        if let Some(e) = failure {
+            return Err(e);
+        }
+        drain(ports, collector)?;
+        ports.refresh()?;
+        if turn == Turn::Terminate {
+            return Ok(WatchEnd::Terminated);
+        }
+        if collector.final_state.is_some() {
+            return Ok(WatchEnd::Final);
+        }
+        if let Some(status) = plant.poll() {
+            drain(ports, collector)?;
+            if collector.final_state.is_some() {
+                return Ok(WatchEnd::Final);
+            }
+            return Ok(WatchEnd::PlantDied(format!(
+                "the plant exited without a final sample ({status})"
+            )));
+        }
+        if !controller_reported {
+            if let Some(status) = controller.poll() {
+                controller_reported = true;
+                collector.note(format_args!("the controller exited before the end of the run ({status}); the plant's fail-safe takes over"));
+            }
+        }
+        if collector.last_state_at.elapsed() > PLANT_SILENCE_LIMIT {
+            return Ok(WatchEnd::PlantHung);
+        }
+    }
+}
+
+fn drain(ports: &SupervisorPorts, c: &mut Collector) -> anyhow::Result<()> {
+    ports.state.drain(|s| c.on_state(s))?;
+    ports.torque.drain(|t| c.on_torque(t))?;
+    ports.events_in.drain(|e| c.on_event(e))?;
+    ports.gains_in.drain(|g| c.record(Record::Gains(g)))?;
+    Ok(())
+}
+
+/// Everything the supervisor keeps of a run.
+struct Collector {
+    resolved: ResolvedRun,
+    recorder: Option<Recorder>,
+    states: Vec<StateSample>,
+    torques: Vec<TorqueSample>,
+    final_state: Option<StateSample>,
+    end_event: Option<EventSample>,
+    plant_stopped: Option<EventSample>,
+    controller_stopped: Option<EventSample>,
+    lateness: LatencyHistogram,
+    latency: LatencyHistogram,
+    compute: LatencyHistogram,
+    failsafe_cycles: u64,
+    gain_sets: Vec<GainSetUse>,
+    last_state_at: Instant,
+    last_timing_step: u64,
+    timing_seq: u64,
+    progress: ProgressBar,
+}
+
+impl Collector {
+    fn new(resolved: &ResolvedRun, recorder: Option<Recorder>) -> Self {
+        let cycles = resolved.scenario.cycles() as usize;
+        let progress = ProgressBar::new(resolved.scenario.cycles());
+        progress.set_style(
+            ProgressStyle::with_template(
+                "{spinner} {msg} [{bar:40}] {pos}/{len} cycles ({elapsed})",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        progress.set_message(format!("{} / {}", resolved.scenario.name, resolved.law));
+        Self {
+            resolved: resolved.clone(),
+            recorder,
+            states: Vec::with_capacity(cycles + 16),
+            torques: Vec::with_capacity(cycles + 16),
+            final_state: None,
+            end_event: None,
+            plant_stopped: None,
+            controller_stopped: None,
+            lateness: LatencyHistogram::default(),
+            latency: LatencyHistogram::default(),
+            compute: LatencyHistogram::default(),
+            failsafe_cycles: 0,
+            gain_sets: vec![GainSetUse {
+                id: 0,
+                from_s: 0.0,
+                gains: resolved.gains,
+                source: resolved.gain_source.clone(),
+            }],
+            last_state_at: Instant::now(),
+            last_timing_step: 0,
+            timing_seq: 0,
+            progress,
+        }
+    }
+
+    fn record(&self, record: Record) {
+        if let Some(r) = &self.recorder {
+            r.push(record);
+        }
+    }
+
+    fn note(&self, args: std::fmt::Arguments<'_>) {
+        self.progress.suspend(|| tracing::warn!("{args}"));
+    }
+
+    fn on_state(&mut self, s: StateSample) {
+        self.record(Record::State(s));
+        self.last_state_at = Instant::now();
+        if s.is_final() {
+            self.final_state = Some(s);
+            return;
+        }
+        if s.step > 0 {
+            self.lateness.record(s.wake_lateness_ns);
+        }
+        if s.failsafe != 0 {
+            self.failsafe_cycles += 1;
+        }
+        self.progress.set_position(s.step);
+        self.states.push(s);
+        // One /timing message per simulated second.
+        let period = (1.0 / self.resolved.scenario.dt_s).round() as u64;
+        if s.step >= self.last_timing_step + period {
+            self.last_timing_step = s.step;
+            self.timing_seq += 1;
+            let (l, lat, c) = (
+                self.lateness.percentiles_us(),
+                self.latency.percentiles_us(),
+                self.compute.percentiles_us(),
+            );
+            self.record(Record::Timing(TimingRecord {
+                seq: self.timing_seq,
+                t_s: s.t_s,
+                tick_lateness_p50_us: l.p50,
+                tick_lateness_p99_us: l.p99,
+                latency_p50_us: lat.p50,
+                latency_p99_us: lat.p99,
+                compute_p50_us: c.p50,
+                deadline_misses: s.missed_cycles as u64,
+                failsafe_cycles: self.failsafe_cycles,
+                samples_lost: 0,
+            }));
+        }
+    }
+
+    fn on_torque(&mut self, t: TorqueSample) {
+        self.record(Record::Torque(t));
+        self.latency
+            .record(t.publish_ns as i64 - t.state_publish_ns as i64);
+        self.compute.record(t.compute_ns as i64);
+        if self
+            .torques
+            .last()
+            .is_none_or(|last| last.gain_set_id != t.gain_set_id)
+            && t.gain_set_id != 0
+        {
+            if let Some(state) = self.states.iter().rev().find(|s| s.seq == t.state_seq) {
+                self.gain_sets.push(GainSetUse {
+                    id: t.gain_set_id,
+                    from_s: state.t_s,
+                    gains: shared::GainSet::from_array(t.gains),
+                    source: "handover".to_string(),
+                });
+            }
+        }
+        self.torques.push(t);
+    }
+
+    fn on_event(&mut self, e: EventSample) {
+        self.record(Record::Event(e));
+        match e.kind() {
+            Ok(EventKind::Stopped) if e.code == Role::Plant as i32 => self.plant_stopped = Some(e),
+            Ok(EventKind::Stopped) if e.code == Role::Controller as i32 => {
+                self.controller_stopped = Some(e)
+            }
+            Ok(EventKind::Singular | EventKind::Diverged) => {
+                self.end_event = Some(e);
+                self.note(format_args!("{}", e.text()));
+            }
+            Ok(
+                EventKind::FailSafeEntered
+                | EventKind::FailSafeExited
+                | EventKind::GainSetApplied
+                | EventKind::GainSetRefused
+                | EventKind::Fault,
+            ) => {
+                self.note(format_args!("t = {:.3} s: {}", e.t_s, e.text()));
+            }
+            _ => {}
+        }
+    }
+
+    fn outcome(&self, end: &WatchEnd) -> Outcome {
+        let t_s = self
+            .final_state
+            .map(|s| s.t_s)
+            .or(self.states.last().map(|s| s.t_s))
+            .unwrap_or(0.0);
+        let aborted = |message: String| Outcome {
+            status: Status::Aborted,
+            message,
+            t_s,
+        };
+        match end {
+            WatchEnd::Terminated => aborted("aborted by SIGINT/SIGTERM".to_string()),
+            WatchEnd::PlantDied(m) => aborted(m.clone()),
+            WatchEnd::PlantHung => aborted(format!(
+                "the plant sent no state for {PLANT_SILENCE_LIMIT:?}"
+            )),
+            WatchEnd::Final => {
+                let s = self.final_state.expect("final state seen");
+                let text = self
+                    .end_event
+                    .map(|e| e.text().to_string())
+                    .unwrap_or_default();
+                if s.is_singular() {
+                    Outcome {
+                        status: Status::Singular,
+                        message: text,
+                        t_s,
+                    }
+                } else if s.is_diverged() {
+                    Outcome {
+                        status: Status::Diverged,
+                        message: text,
+                        t_s,
+                    }
+                } else if s.step >= self.resolved.scenario.cycles() {
+                    Outcome {
+                        status: Status::Completed,
+                        message: format!("completed {} periods", s.step),
+                        t_s,
+                    }
+                } else {
+                    aborted(format!(
+                        "the plant stopped at step {} of {}",
+                        s.step,
+                        self.resolved.scenario.cycles()
+                    ))
+                }
+            }
+        }
+    }
+
+    /// Pairs each state with the torque that answered it, exactly as the offline loop does.
+    fn trace_and_metrics(&self) -> (Vec<TraceRow>, shared::Metrics) {
+        let scenario = &self.resolved.scenario;
+        let mut answer: BTreeMap<u64, &TorqueSample> = BTreeMap::new();
+        for t in &self.torques {
+            answer.insert(t.state_seq, t);
+        }
+        let mut metrics = tuner::simulation::metrics_for(scenario);
+        let mut rows = Vec::with_capacity(self.states.len());
+        for s in &self.states {
+            let Some(t) = answer.get(&s.seq) else {
+                continue;
+            };
+            let sample = plant::PlantSample {
+                step: s.step,
+                t_s: s.t_s,
+                state: plant::RobotState { q: s.q, v: s.v },
+                d: s.d,
+            };
+            let out = controller::ControlOutput {
+                tau: t.tau,
+                sigma: t.sigma,
+                e: t.e,
+                v_d: scenario.reference.value(s.step as f64 * scenario.dt_s),
+                lyapunov: controller::lyapunov(t.sigma),
+                gains: shared::GainSet::from_array(t.gains),
+            };
+            let row = tuner::simulation::trace_row(&sample, &out);
+            if !row.is_finite() {
+                continue;
+            }
+            metrics.record(row.t, row.e, row.v, row.tau, out.lyapunov);
+            rows.push(row);
+        }
+        (rows, metrics.finish())
+    }
+
+    fn timing(&self, realtime: RealtimeGranted) -> Timing {
+        let allocations = |e: &Option<EventSample>| e.map(|e| e.values[0] as u64);
+        let sent = |e: &Option<EventSample>| e.map(|e| e.values[1] as u64);
+        Timing {
+            tick_lateness_us: self.lateness.percentiles_us(),
+            latency_us: self.latency.percentiles_us(),
+            controller_compute_us: self.compute.percentiles_us(),
+            deadline_misses: self
+                .final_state
+                .or(self.states.last().copied())
+                .map(|s| s.missed_cycles as u64)
+                .unwrap_or(0),
+            failsafe_cycles: self.failsafe_cycles,
+            realtime,
+            loop_allocations: LoopAllocations {
+                plant: allocations(&self.plant_stopped),
+                plant_samples_sent: sent(&self.plant_stopped),
+                controller: allocations(&self.controller_stopped),
+                controller_samples_sent: sent(&self.controller_stopped),
+            },
+        }
+    }
+
+    fn write_latency_plot(&self, path: &Path) -> anyhow::Result<()> {
+        use tuner::plots::{write_latency_histogram, LatencySeries};
+        let series = [
+            ("plant wake lateness", &self.lateness),
+            ("state→torque latency", &self.latency),
+            ("controller compute", &self.compute),
+        ]
+        .into_iter()
+        .filter(|(_, h)| h.count() > 0)
+        .map(|(name, h)| LatencySeries {
+            name: name.to_string(),
+            buckets: h.buckets_us(),
+        })
+        .collect::<Vec<_>>();
+        if series.is_empty() {
+            return Ok(());
+        }
+        write_latency_histogram(
+            path,
+            &format!(
+                "{} / {}: timing",
+                self.resolved.scenario.name, self.resolved.law
+            ),
+            &series,
+        )
+        .with_context(|| format!("cannot write {}", path.display()))
+    }
+}
+
+fn status_name(status: Status) -> &'static str {
+    match status {
+        Status::Completed => "completed",
+        Status::Singular => "singular",
+        Status::Diverged => "diverged",
+        Status::Aborted => "aborted",
+    }
+}
+
+fn print_timing(report: &Report) {
+    let Some(t) = &report.timing else { return };
+    println!(
+        "{:<22} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8}",
+        "timing (µs)", "p50", "p90", "p99", "p99.9", "max", "count"
+    );
+    for (name, p) in [
+        ("plant wake lateness", &t.tick_lateness_us),
+        ("state→torque latency", &t.latency_us),
+        ("controller compute", &t.controller_compute_us),
+    ] {
+        println!(
+            "{:<22} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>8}",
+            name, p.p50, p.p90, p.p99, p.p999, p.max, p.count
+        );
+    }
+    let fmt_alloc = |a: Option<u64>| a.map(|a| a.to_string()).unwrap_or_else(|| "?".into());
+    let a = &t.loop_allocations;
+    println!(
+        "deadline misses {}, fail-safe cycles {}, loop allocations: plant {} for {} samples sent, controller {} for {} (iceoryx2 0.10 allocates one per sample)",
+        t.deadline_misses,
+        t.failsafe_cycles,
+        fmt_alloc(a.plant),
+        fmt_alloc(a.plant_samples_sent),
+        fmt_alloc(a.controller),
+        fmt_alloc(a.controller_samples_sent)
+    );
+    if t.realtime.requested {
+        println!(
+            "real-time: SCHED_FIFO {} (priority {}), affinity {:?}, mlockall {}{}",
+            t.realtime.sched_fifo,
+            t.realtime.priority,
+            t.realtime.affinity,
+            t.realtime.mlockall,
+            if t.realtime.notes.is_empty() {
+                String::new()
+            } else {
+                format!(" — {}", t.realtime.notes.join("; "))
+            }
+        );
+    }
+    if let Some(s) = &report.samples {
+        println!(
+            "samples: published {}, recorded {}, dropped {}",
+            s.published, s.recorded, s.dropped
+        );
+    }
+}

@@ -1,0 +1,80 @@
+//! Timing measured from the samples themselves (DESIGN.md §6): wake lateness, state→torque
+//! latency, controller compute time; recorded in HDR histograms at 1 ns resolution.
+
+use hdrhistogram::Histogram;
+use shared::report::Percentiles;
+
+/// One distribution in ns (1 ns to 60 s, 3 significant digits).
+#[derive(Debug, Clone)]
+pub struct LatencyHistogram(Histogram<u64>);
+
+impl Default for LatencyHistogram {
+    fn default() -> Self {
+        Self(Histogram::new_with_bounds(1, 60_000_000_000, 3).expect("valid histogram bounds"))
+    }
+}
+
+impl LatencyHistogram {
+    /// Records `ns` (saturating into the histogram's range; negative lateness counts as 0).
+    pub fn record(&mut self, ns: i64) {
+        let v = ns.clamp(1, 60_000_000_000) as u64;
+        self.0.saturating_record(v);
+    }
+
+    pub fn count(&self) -> u64 {
+        self.0.len()
+    }
+
+    /// p50/p90/p99/p99.9/max in µs.
+    pub fn percentiles_us(&self) -> Percentiles {
+        if self.0.is_empty() {
+            return Percentiles::default();
+        }
+        let us = |ns: u64| ns as f64 / 1000.0;
+        Percentiles {
+            p50: us(self.0.value_at_quantile(0.5)),
+            p90: us(self.0.value_at_quantile(0.9)),
+            p99: us(self.0.value_at_quantile(0.99)),
+            p999: us(self.0.value_at_quantile(0.999)),
+            max: us(self.0.max()),
+            count: self.0.len(),
+        }
+    }
+
+    /// Log-spaced buckets (upper edge in µs, count) for the histogram plot.
+    pub fn buckets_us(&self) -> Vec<(f64, u64)> {
+        if self.0.is_empty() {
+            return Vec::new();
+        }
+        self.0
+            .iter_log(1000, 1.25)
+            .map(|v| {
+                (
+                    v.value_iterated_to() as f64 / 1000.0,
+                    v.count_since_last_iteration(),
+                )
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_of_a_known_distribution() {
+        let mut h = LatencyHistogram::default();
+        for i in 1..=1000 {
+            h.record(i * 1000);
+        }
+        let p = h.percentiles_us();
+        assert!((p.p50 - 500.0).abs() < 1.0, "{p:?}");
+        assert!((p.p99 - 990.0).abs() < 1.5, "{p:?}");
+        assert!((p.max - 1000.0).abs() < 1.0, "{p:?}");
+        assert_eq!(p.count, 1000);
+        assert_eq!(h.buckets_us().iter().map(|b| b.1).sum::<u64>(), 1000);
+        h.record(-5);
+        assert_eq!(h.count(), 1001);
+    }
+}

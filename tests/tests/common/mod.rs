@@ -1,0 +1,121 @@
+//! Helpers for the end-to-end tests: the real binaries, their run folders, run.mcap.
+#![allow(dead_code)]
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// A workspace binary built by the same `cargo test` (target/<profile>/<name>).
+pub fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable");
+    let profile_dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>");
+    let path = profile_dir.join(name);
+    assert!(
+        path.exists(),
+        "{} is missing: run the tests with `cargo test --workspace` so every binary is built",
+        path.display()
+    );
+    path
+}
+
+pub fn command(name: &str) -> Command {
+    let mut c = Command::new(bin(name));
+    c.env("CLMR_LOG", "warn");
+    c
+}
+
+pub fn run(name: &str, args: &[&str]) -> Output {
+    command(name).args(args).output().expect("binary runs")
+}
+
+pub fn spawn(name: &str, args: &[&str]) -> Child {
+    command(name)
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("binary starts")
+}
+
+pub fn text(out: &Output) -> String {
+    format!(
+        "stdout:\n{}\nstderr:\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+pub fn report(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("report.json")).expect("report.json written");
+    serde_json::from_str(&text).expect("report.json is JSON")
+}
+
+/// Waits until `path` exists (a child writes it), or panics after `timeout`.
+pub fn wait_for_file(path: &Path, timeout: Duration) {
+    let start = Instant::now();
+    while !path.exists() {
+        assert!(
+            start.elapsed() < timeout,
+            "{} did not appear within {timeout:?}",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+pub fn wait_with_timeout(child: &mut Child, timeout: Duration) -> std::process::ExitStatus {
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().expect("try_wait") {
+            return status;
+        }
+        if start.elapsed() > timeout {
+            let _ = child.kill();
+            panic!("process did not finish within {timeout:?}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+pub fn pid_alive(pid: u32) -> bool {
+    // SAFETY: signal 0 only checks for existence.
+    let alive = unsafe { libc::kill(pid as i32, 0) } == 0;
+    // A zombie still answers kill(0): look at its state.
+    alive
+        && std::fs::read_to_string(format!("/proc/{pid}/stat"))
+            .map(|s| !s.split_whitespace().nth(2).is_some_and(|st| st == "Z"))
+            .unwrap_or(false)
+}
+
+/// Every JSON message of every channel in an MCAP file, by topic, in file order.
+pub fn mcap_messages(path: &Path) -> BTreeMap<String, Vec<serde_json::Value>> {
+    let bytes = std::fs::read(path).expect("run.mcap");
+    let mut out: BTreeMap<String, Vec<serde_json::Value>> = BTreeMap::new();
+    for message in mcap::MessageStream::new(&bytes).expect("an MCAP file") {
+        let message = message.expect("readable message");
+        let value: serde_json::Value = serde_json::from_slice(&message.data).expect("json message");
+        out.entry(message.channel.topic.clone())
+            .or_default()
+            .push(value);
+    }
+    out
+}
+
+pub fn has_summary(path: &Path) -> bool {
+    let bytes = std::fs::read(path).expect("run.mcap");
+    matches!(mcap::Summary::read(&bytes), Ok(Some(_)))
+}
+
+/// A fresh folder for one test's outputs.
+pub fn out_dir(name: &str) -> (tempfile::TempDir, PathBuf) {
+    let tmp = tempfile::Builder::new()
+        .prefix(name)
+        .tempdir()
+        .expect("tempdir");
+    let dir = tmp.path().join("run");
+    (tmp, dir)
+}

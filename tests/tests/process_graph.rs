@@ -1,0 +1,479 @@
+//! The 1 kHz process graph, end to end: the real supervisor, plant and controller binaries.
+
+mod common;
+
+use common::*;
+use std::time::Duration;
+
+fn trace_text(dir: &std::path::Path) -> String {
+    std::fs::read_to_string(dir.join("trace.csv")).expect("trace.csv written")
+}
+
+#[test]
+fn lockstep_trace_equals_the_offline_simulation_exactly() {
+    let (_tmp, offline) = out_dir("offline");
+    let (_tmp2, stack) = out_dir("lockstep");
+    let common_args = [
+        "--scenario",
+        "slalom",
+        "--duration",
+        "2",
+        "--law",
+        "sc",
+        "--gains",
+        "455,497,0.004,0.003",
+        "--no-plots",
+    ];
+    let out = run(
+        "tuner",
+        &[
+            &["sim", "--out", offline.to_str().unwrap()],
+            &common_args[..],
+        ]
+        .concat(),
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    let out = run(
+        "supervisor",
+        &[
+            &[
+                "run",
+                "--mode",
+                "lockstep",
+                "--out",
+                stack.to_str().unwrap(),
+            ],
+            &common_args[..],
+        ]
+        .concat(),
+    );
+    assert!(out.status.success(), "{}", text(&out));
+
+    let a = trace_text(&offline);
+    let b = trace_text(&stack);
+    assert_eq!(a.lines().count(), 2001, "header + 2000 periods");
+    if a != b {
+        let first = a.lines().zip(b.lines()).position(|(x, y)| x != y);
+        panic!(
+            "traces differ (first differing line {first:?}; lines {} vs {})",
+            a.lines().count(),
+            b.lines().count()
+        );
+    }
+    let (ra, rb) = (report(&offline), report(&stack));
+    assert_eq!(
+        ra["metrics"], rb["metrics"],
+        "the same metrics from the same trace"
+    );
+    assert_eq!(rb["mode"], "lockstep");
+    assert_eq!(rb["samples"]["dropped"], 0);
+}
+
+#[test]
+fn realtime_run_records_every_state_gap_free_and_a_complete_report() {
+    let (_tmp, dir) = out_dir("realtime");
+    let out = run(
+        "supervisor",
+        &[
+            "run",
+            "--scenario",
+            "slalom-disturbed",
+            "--duration",
+            "5",
+            "--out",
+            dir.to_str().unwrap(),
+            "--no-plots",
+        ],
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("run folder:") && stdout.contains("state→torque latency"),
+        "{stdout}"
+    );
+
+    let r = report(&dir);
+    assert_eq!(r["outcome"]["status"], "completed", "{r}");
+    assert_eq!(r["mode"], "realtime");
+    for key in ["tick_lateness_us", "latency_us", "controller_compute_us"] {
+        for p in ["p50", "p90", "p99", "p999", "max"] {
+            assert!(
+                r["timing"][key][p].as_f64().is_some(),
+                "timing.{key}.{p} missing: {r}"
+            );
+        }
+    }
+    assert!(r["timing"]["deadline_misses"].as_u64().is_some());
+    assert!(r["timing"]["failsafe_cycles"].as_u64().is_some());
+    assert!(r["metrics"]["v"]["iae"].as_f64().unwrap() > 0.0);
+
+    let messages = mcap_messages(&dir.join("run.mcap"));
+    assert!(has_summary(&dir.join("run.mcap")));
+    let states = &messages["/state"];
+    let seqs: Vec<u64> = states.iter().map(|m| m["seq"].as_u64().unwrap()).collect();
+    assert!(
+        seqs.windows(2).all(|w| w[1] == w[0] + 1),
+        "gap in /state seq"
+    );
+    assert_eq!(seqs[0], 0);
+    // Every published state is in the file: the last one is the plant's final sample.
+    let published_states = seqs.len() as u64;
+    let last = states.last().unwrap();
+    assert_eq!(
+        last["flags"].as_u64().unwrap() & 1,
+        1,
+        "the final sample closes the stream"
+    );
+    // The plant's missed cycles are counted: steps = published periods + missed ones.
+    let steps = last["step"].as_u64().unwrap();
+    let misses = r["timing"]["deadline_misses"].as_u64().unwrap();
+    assert_eq!(steps, 5000);
+    assert_eq!(
+        published_states - 1 + misses,
+        steps,
+        "every period is either published or counted as missed"
+    );
+    assert_eq!(r["samples"]["dropped"], 0);
+    // Every published torque is in the file too, gap-free (a controller that woke to several
+    // states after a host stall answers only the newest, so there may be fewer torques).
+    let torque_seqs: Vec<u64> = messages["/torque"]
+        .iter()
+        .map(|m| m["seq"].as_u64().unwrap())
+        .collect();
+    assert!(
+        torque_seqs.windows(2).all(|w| w[1] == w[0] + 1),
+        "gap in /torque seq"
+    );
+    let published = r["samples"]["published"].as_u64().unwrap();
+    assert_eq!(
+        published,
+        published_states + torque_seqs.len() as u64,
+        "recorded = published"
+    );
+    assert!(
+        torque_seqs.len() as u64 * 10 >= published_states * 9,
+        "most states answered"
+    );
+}
+
+#[test]
+fn two_stacks_at_the_same_moment_do_not_see_each_other() {
+    let (_t1, a) = out_dir("stack-a");
+    let (_t2, b) = out_dir("stack-b");
+    let (_t3, offline) = out_dir("stack-offline");
+    let mut first = spawn(
+        "supervisor",
+        &[
+            "run",
+            "--mode",
+            "lockstep",
+            "--scenario",
+            "slalom",
+            "--duration",
+            "2",
+            "--no-plots",
+            "--out",
+            a.to_str().unwrap(),
+        ],
+    );
+    let mut second = spawn(
+        "supervisor",
+        &[
+            "run",
+            "--mode",
+            "lockstep",
+            "--scenario",
+            "slalom-disturbed",
+            "--duration",
+            "2",
+            "--no-plots",
+            "--out",
+            b.to_str().unwrap(),
+        ],
+    );
+    assert!(wait_with_timeout(&mut first, Duration::from_secs(60)).success());
+    assert!(wait_with_timeout(&mut second, Duration::from_secs(60)).success());
+    // A stack that had seen the other's samples could not reproduce its own offline run.
+    let out = run(
+        "tuner",
+        &[
+            "sim",
+            "--scenario",
+            "slalom",
+            "--duration",
+            "2",
+            "--no-plots",
+            "--out",
+            offline.to_str().unwrap(),
+        ],
+    );
+    assert!(out.status.success());
+    assert_eq!(trace_text(&a), trace_text(&offline));
+    for dir in [&a, &b] {
+        let r = report(dir);
+        assert_eq!(r["outcome"]["status"], "completed");
+        assert_eq!(r["cycles"], 2000);
+        // 2001 states (with the final one) and 2000 torques: nothing more arrived.
+        assert_eq!(r["samples"]["published"], 4001, "{}", dir.display());
+    }
+    assert_ne!(trace_text(&a), trace_text(&b));
+}
+
+#[test]
+fn sigint_stops_the_stack_and_leaves_a_finished_recording() {
+    let (_tmp, dir) = out_dir("sigint");
+    let mut sup = spawn(
+        "supervisor",
+        &[
+            "run",
+            "--scenario",
+            "slalom",
+            "--duration",
+            "10",
+            "--no-plots",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    wait_for_file(&dir.join("run.json"), Duration::from_secs(20));
+    std::thread::sleep(Duration::from_millis(1500));
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
+    // SAFETY: a pid we started.
+    unsafe { libc::kill(sup.id() as i32, libc::SIGINT) };
+    let status = wait_with_timeout(&mut sup, Duration::from_secs(15));
+    assert!(!status.success());
+    for who in ["plant_pid", "controller_pid"] {
+        let pid = info[who].as_u64().unwrap() as u32;
+        assert!(!pid_alive(pid), "{who} {pid} still running");
+    }
+    assert!(
+        has_summary(&dir.join("run.mcap")),
+        "the summary is written on SIGINT"
+    );
+    let r = report(&dir);
+    assert_eq!(r["outcome"]["status"], "aborted", "{r}");
+    let t = r["outcome"]["t_s"].as_f64().unwrap();
+    assert!(t > 0.5 && t < 9.0, "aborted mid-run at {t}");
+    let states = mcap_messages(&dir.join("run.mcap"))["/state"].len();
+    assert!(states > 500, "{states}");
+}
+
+/// Starts a realtime run and hands it a gain set after `after`; returns the run folder.
+fn run_with_handover(
+    name: &str,
+    gains_args: &[&str],
+    after: Duration,
+) -> (tempfile::TempDir, std::path::PathBuf, std::process::Output) {
+    let (tmp, dir) = out_dir(name);
+    let mut sup = spawn(
+        "supervisor",
+        &[
+            "run",
+            "--scenario",
+            "slalom",
+            "--duration",
+            "4",
+            "--no-plots",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    wait_for_file(&dir.join("run.json"), Duration::from_secs(20));
+    std::thread::sleep(after);
+    let handed = run(
+        "supervisor",
+        &[&["gains", "--run", dir.to_str().unwrap()], gains_args].concat(),
+    );
+    let status = wait_with_timeout(&mut sup, Duration::from_secs(30));
+    assert!(status.success(), "the run completes");
+    (tmp, dir, handed)
+}
+
+#[test]
+fn a_gain_set_handed_over_mid_run_takes_effect_within_two_cycles_bumplessly() {
+    let (_tmp, dir, handed) = run_with_handover(
+        "handover",
+        &["--gains", "200,250,0.02,0.01"],
+        Duration::from_millis(1500),
+    );
+    assert!(handed.status.success(), "{}", text(&handed));
+    assert!(String::from_utf8_lossy(&handed.stdout).contains("applied"));
+
+    let messages = mcap_messages(&dir.join("run.mcap"));
+    let gains = &messages["/gains"];
+    let sent = gains
+        .iter()
+        .find(|g| g["k1"] == 200.0)
+        .expect("the handover is on /gains");
+    let id = sent["id"].as_u64().unwrap();
+    let sent_ns = sent["publish_ns"].as_u64().unwrap();
+    // Torques answering states published after the handover, until the new set shows.
+    let torques = &messages["/torque"];
+    let late: Vec<_> = torques
+        .iter()
+        .filter(|t| t["state_publish_ns"].as_u64().unwrap() > sent_ns)
+        .take_while(|t| t["gain_set_id"].as_u64().unwrap() != id)
+        .collect();
+    assert!(
+        late.len() <= 2,
+        "{} cycles with the old gains after the handover",
+        late.len()
+    );
+
+    // Bumpless: σ continuous across the switch (DESIGN.md §6), and the torque step within
+    // the bound of README "Gain handover".
+    let rows: Vec<Vec<f64>> = trace_text(&dir)
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let switch = rows
+        .iter()
+        .position(|r| r[15] == 200.0)
+        .expect("new gains in the trace");
+    let (before, after) = (&rows[switch - 1], &rows[switch]);
+    let typical_sigma_step = rows[switch - 20..switch - 1]
+        .windows(2)
+        .map(|w| (w[1][13] - w[0][13]).abs().max((w[1][14] - w[0][14]).abs()))
+        .fold(0.0, f64::max);
+    for col in [13, 14] {
+        let jump = (after[col] - before[col]).abs();
+        assert!(
+            jump <= 3.0 * typical_sigma_step + 1e-9,
+            "σ jumped by {jump} (typical {typical_sigma_step})"
+        );
+    }
+    let bound = bumpless_torque_bound(&rows, switch);
+    for (i, col) in [11, 12].into_iter().enumerate() {
+        let jump = (after[col] - before[col]).abs();
+        assert!(
+            jump <= bound[i],
+            "τ{} jumped by {jump}, bound {}",
+            i + 1,
+            bound[i]
+        );
+    }
+}
+
+/// The bumpless bound of README "Gain handover": with σ continuous, the law
+/// τ = B⁻¹[e/k + σ/(kT) + V̇_d + AV] (eq. 27) changes at the switch by exactly
+/// B⁻¹[e∘Δ(1/k) + σ∘Δ(1/(k∘T))] (B at the robot's state) plus the period's ordinary change,
+/// bounded by twice the largest one-period change of the 20 periods before.
+fn bumpless_torque_bound(rows: &[Vec<f64>], switch: usize) -> [f64; 2] {
+    let (before, after) = (&rows[switch - 1], &rows[switch]);
+    let psi = after[4];
+    let (m, iw, it, d, a) = (25.0, 5e-3, 1.35, 0.2, 0.1);
+    let tan = psi.tan();
+    let m11 = m + it * tan * tan / (d * d) + 8.0 * iw / (a * a);
+    let m12 = 2.0 * iw * tan / d;
+    let n1 = 1.0 + 1.0 / a + psi.sin().powi(2);
+    // B⁻¹ = N⁻¹M.
+    let binv = [[m11 / n1, m12 / n1], [m12, 2.0 * iw]];
+    let (k_old, t_old) = ([before[15], before[16]], [before[17], before[18]]);
+    let (k_new, t_new) = ([after[15], after[16]], [after[17], after[18]]);
+    let delta_accel = |i: usize| {
+        after[9 + i].abs() * (1.0 / k_new[i] - 1.0 / k_old[i]).abs()
+            + after[13 + i].abs()
+                * (1.0 / (k_new[i] * t_new[i]) - 1.0 / (k_old[i] * t_old[i])).abs()
+    };
+    let ordinary = |col: usize| {
+        rows[switch - 21..switch]
+            .windows(2)
+            .map(|w| (w[1][col] - w[0][col]).abs())
+            .fold(0.0, f64::max)
+    };
+    let (a0, a1) = (delta_accel(0), delta_accel(1));
+    [
+        binv[0][0].abs() * a0 + binv[0][1].abs() * a1 + 2.0 * ordinary(11) + 1e-9,
+        binv[1][0].abs() * a0 + binv[1][1].abs() * a1 + 2.0 * ordinary(12) + 1e-9,
+    ]
+}
+
+#[test]
+fn an_invalid_gain_set_at_run_time_is_refused_and_the_run_completes() {
+    let (_tmp, dir, handed) = run_with_handover(
+        "refused",
+        &["--unchecked", "--gains", "100,nan,0.01,0.01"],
+        Duration::from_millis(1000),
+    );
+    assert_eq!(handed.status.code(), Some(2), "{}", text(&handed));
+    assert!(
+        String::from_utf8_lossy(&handed.stdout).contains("refused"),
+        "{}",
+        text(&handed)
+    );
+    let r = report(&dir);
+    assert_eq!(r["outcome"]["status"], "completed");
+    let events = &mcap_messages(&dir.join("run.mcap"))["/events"];
+    assert!(
+        events
+            .iter()
+            .any(|e| e["kind"] == "GainSetRefused" && e["text"].as_str().unwrap().contains("k2")),
+        "{events:?}"
+    );
+    // The old gains stayed in force for the whole run.
+    assert!(trace_text(&dir)
+        .lines()
+        .skip(1)
+        .all(|l| l.split(',').nth(15) == Some("455")));
+}
+
+/// Our loops allocate nothing after start-up; iceoryx2 0.10 does: one `Rc` per loaned sample
+/// (sample_mut_uninit.rs) and, on a few percent of receives, a little more inside its own
+/// bookkeeping. Any allocation per cycle in our code would double the ratio.
+#[test]
+fn loops_allocate_only_what_iceoryx2_allocates_per_sample() {
+    let (_tmp, dir) = out_dir("alloc");
+    let out = run(
+        "supervisor",
+        &[
+            "run",
+            "--mode",
+            "lockstep",
+            "--scenario",
+            "slalom-disturbed",
+            "--duration",
+            "2",
+            "--no-plots",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    let a = &report(&dir)["timing"]["loop_allocations"];
+    for who in ["plant", "controller"] {
+        let allocations = a[who]
+            .as_u64()
+            .unwrap_or_else(|| panic!("{who} reported no count: {a}"));
+        let sent = a[format!("{who}_samples_sent")].as_u64().unwrap();
+        assert!(sent >= 2000, "{who} sent {sent}");
+        assert!(
+            allocations >= sent,
+            "{who}: iceoryx2 allocates at least one Rc per loaned sample"
+        );
+        assert!(
+            (allocations as f64) < 1.3 * sent as f64,
+            "{who}: {allocations} allocations for {sent} samples sent"
+        );
+    }
+}
+
+#[test]
+fn bad_input_is_refused_before_anything_starts() {
+    let (_tmp, dir) = out_dir("bad");
+    let out = run(
+        "supervisor",
+        &[
+            "run",
+            "--gains",
+            "1,2,0.0001,0.1",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("t1") && err.contains("sc-discrete"), "{err}");
+    assert!(!dir.join("run.mcap").exists(), "nothing started");
+}
