@@ -77,6 +77,7 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<i32> {
         gain_set_id: 0,
         await_scheduled: args.await_scheduled_gains,
         reported_non_finite: false,
+        deferred: None,
     };
     let sent = |lp: &ControllerLoop| lp.ports.torque.next_seq() + lp.ports.events.next_seq();
     let before = shared::alloc_counter::allocations();
@@ -96,12 +97,38 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<i32> {
     Ok(0)
 }
 
+/// Gain sets that arrived for the cycle answering state `seq`.
+struct GainInbox {
+    seq: u64,
+    /// The newest set that may apply now.
+    ready: Option<GainSample>,
+    /// A set computed from state `seq` itself: it applies from the next cycle.
+    future: Option<GainSample>,
+}
+
+impl GainInbox {
+    fn sort(&mut self, g: GainSample) {
+        if g.state_seq == GainSample::NOT_FROM_STATE || g.state_seq < self.seq {
+            self.ready = Some(g);
+        } else {
+            self.future = Some(g);
+        }
+    }
+
+    fn has_set_from(&self, state_seq: u64) -> bool {
+        self.ready
+            .is_some_and(|g| g.state_seq == state_seq || g.state_seq == GainSample::NOT_FROM_STATE)
+    }
+}
+
 struct ControllerLoop {
     controller: Controller,
     ports: ControllerPorts,
     gain_set_id: u64,
     await_scheduled: bool,
     reported_non_finite: bool,
+    /// A gain set computed from the state being answered: it applies from the next cycle.
+    deferred: Option<GainSample>,
 }
 
 impl ControllerLoop {
@@ -125,24 +152,56 @@ impl ControllerLoop {
             if state.is_final() {
                 return Ok(answered);
             }
-            if self.await_scheduled {
-                if let Some(prev) = last_state_seq {
-                    self.await_gains_for(prev, node)?;
-                }
-            }
-            self.apply_newest_gains(state.t_s)?;
+            self.start_cycle(state.seq, last_state_seq, state.t_s, node)?;
             last_state_seq = Some(state.seq);
             self.answer(&state, receive_ns)?;
             answered += 1;
         }
     }
 
-    /// Start of the cycle: the newest gain set wins; an invalid one is refused, gains kept.
-    fn apply_newest_gains(&mut self, t_s: f64) -> anyhow::Result<()> {
-        let Some((sample, _)) = self.ports.gains.take_latest()? else {
-            return Ok(());
+    /// Start of the cycle answering state `seq`: the newest applicable gain set wins; an
+    /// invalid one is refused and the gains kept. A set computed from state `seq` itself (the
+    /// supervisor may be quicker than we are) waits for the next cycle: the scheduler's sets
+    /// always act one cycle late, as in the offline loop. In lockstep with the scheduler, the set
+    /// computed from the previous state must be in before the cycle starts.
+    fn start_cycle(
+        &mut self,
+        seq: u64,
+        previous: Option<u64>,
+        t_s: f64,
+        node: &StackNode,
+    ) -> anyhow::Result<()> {
+        let mut inbox = GainInbox {
+            seq,
+            ready: None,
+            future: None,
         };
-        self.apply(&sample, t_s)
+        if let Some(g) = self.deferred.take() {
+            inbox.sort(g);
+        }
+        // A shared-memory check first: no syscall in the common case of no new gain set.
+        if self.ports.gains.has_samples()? {
+            self.ports.gains.drain(|g| inbox.sort(g))?;
+        }
+        if let (true, Some(prev)) = (self.await_scheduled, previous) {
+            let deadline = monotonic_ns() + SCHEDULED_GAINS_TIMEOUT.as_nanos() as u64;
+            while !inbox.has_set_from(prev)
+                && monotonic_ns() < deadline
+                && !ipc::termination_requested(node)
+            {
+                let _ = self
+                    .ports
+                    .gains
+                    .listener()
+                    .timed_wait(|_| {}, Duration::from_millis(20));
+                self.ports.gains.drain(|g| inbox.sort(g))?;
+            }
+        }
+        self.deferred = inbox.future;
+        match inbox.ready {
+            Some(g) => self.apply(&g, t_s),
+            None => Ok(()),
+        }
     }
 
     fn apply(&mut self, sample: &GainSample, t_s: f64) -> anyhow::Result<()> {
@@ -177,31 +236,6 @@ impl ControllerLoop {
             }
         }
         Ok(())
-    }
-
-    /// Lockstep with the online scheduler: the set computed from state `seq` must be in effect
-    /// before the next state is answered, exactly as in the offline simulation.
-    fn await_gains_for(&mut self, seq: u64, node: &StackNode) -> anyhow::Result<()> {
-        let deadline = monotonic_ns() + SCHEDULED_GAINS_TIMEOUT.as_nanos() as u64;
-        loop {
-            let mut found = None;
-            self.ports.gains.drain(|g| {
-                if g.state_seq == seq || g.state_seq == GainSample::NOT_FROM_STATE {
-                    found = Some(g);
-                }
-            })?;
-            if let Some(g) = found {
-                return self.apply(&g, 0.0);
-            }
-            if monotonic_ns() >= deadline || ipc::termination_requested(node) {
-                return Ok(());
-            }
-            let _ = self
-                .ports
-                .gains
-                .listener()
-                .timed_wait(|_| {}, Duration::from_millis(20));
-        }
     }
 
     fn answer(&mut self, state: &StateSample, receive_ns: u64) -> anyhow::Result<()> {

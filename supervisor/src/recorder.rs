@@ -54,7 +54,7 @@ const CHUNK_SIZE: u64 = 4 << 20;
 
 /// How long the writer thread sleeps when the queue is empty: short enough that the queue
 /// never fills at 2 kHz, long enough that an idle recorder costs nothing.
-const IDLE_SLEEP: Duration = Duration::from_millis(1);
+const IDLE_SLEEP: Duration = Duration::from_millis(5);
 
 /// One thing to record. All payloads are `Copy` and heap-free, so a record moves through the
 /// queue without allocating.

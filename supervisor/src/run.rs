@@ -14,18 +14,22 @@ use indicatif::{ProgressBar, ProgressStyle};
 use plant::process::Mode;
 use shared::ipc::{self, CallbackProgression, Role, RunId, SupervisorPorts, Turn};
 use shared::report::{GainSetUse, LoopAllocations, RealtimeGranted, SampleCounts, Timing};
-use shared::wire::{EventKind, EventSample, StateSample, TorqueSample};
+use shared::wire::{EventKind, EventSample, GainSample, GainSource, StateSample, TorqueSample};
 use shared::{Outcome, Report, Status, TraceRow};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
-use tuner::cli::{print_summary, ResolvedRun, RunArgs};
+use tuner::cli::{print_summary, ResolvedRun, RunArgs, ScheduledRun, SchedulerArgs, SchedulerKind};
 use tuner::output::{run_directory, write_run, OutputOptions};
+use tuner::schedule::GainSchedule;
 
 #[derive(Debug, Clone, Args)]
 pub struct SupervisorRunArgs {
     #[command(flatten)]
     pub run: RunArgs,
+    /// The gain scheduler; the IT2 fuzzy scheduler unless `--fixed` (or `--scheduler fixed`).
+    #[command(flatten)]
+    pub scheduler: SchedulerArgs,
     /// realtime: simulated time follows the wall clock; lockstep: deterministic, equal to `tuner sim`.
     #[arg(long, value_enum, default_value = "realtime")]
     pub mode: Mode,
@@ -73,8 +77,17 @@ pub fn read_run_info(dir: &Path) -> anyhow::Result<RunInfo> {
 /// host's stalls (80-175 ms).
 const PLANT_SILENCE_LIMIT: Duration = Duration::from_secs(2);
 
+/// How often the supervisor drains the sample queues when it does not wake per state.
+const BATCH_PERIOD: Duration = Duration::from_millis(5);
+
 pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
-    let resolved = args.run.resolve()?;
+    let ScheduledRun {
+        run: resolved,
+        schedule,
+    } = args
+        .run
+        .resolve_scheduled(&args.scheduler, SchedulerKind::Fuzzy)?;
+    let fuzzy = matches!(schedule, GainSchedule::Fuzzy(_));
     let run_id = RunId::generate();
     let dir = run_directory(
         args.out.as_deref(),
@@ -109,6 +122,7 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
         metadata.insert("gains".to_string(), resolved.gains.to_string());
         metadata.insert("gain_source".to_string(), resolved.gain_source.clone());
         metadata.insert("mode".to_string(), args.mode.name().to_string());
+        metadata.insert("scheduler".to_string(), schedule.name().to_string());
         Some(Recorder::start(
             &dir.join("run.mcap"),
             RecorderOptions {
@@ -142,6 +156,9 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
         "--failsafe-after".into(),
         args.failsafe_after.to_string(),
     ];
+    if fuzzy && args.mode == Mode::Lockstep {
+        controller_args.push("--await-scheduled-gains".into());
+    }
     if args.rt {
         let cpu = std::thread::available_parallelism()
             .map(|n| n.get() - 1)
@@ -176,8 +193,15 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
         dir.display()
     );
 
-    let mut collector = Collector::new(&resolved, recorder);
-    let end = watch(&node, &ports, &mut collector, &mut plant, &mut controller)?;
+    let mut collector = Collector::new(&resolved, recorder, schedule.clone());
+    let end = watch(
+        &node,
+        &ports,
+        &mut collector,
+        &mut plant,
+        &mut controller,
+        fuzzy,
+    )?;
     collector.progress.finish_and_clear();
 
     // Children stop by themselves after the final sample; make sure, then collect their last words.
@@ -221,7 +245,7 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
     let report = Report {
         scenario: resolved.scenario.name.clone(),
         law: resolved.law.name().to_string(),
-        scheduler: "fixed".to_string(),
+        scheduler: schedule.name().to_string(),
         mode: args.mode.name().to_string(),
         dt_s: resolved.scenario.dt_s,
         duration_s: resolved.scenario.duration_s,
@@ -274,14 +298,20 @@ fn watch(
     collector: &mut Collector,
     plant: &mut ChildProcess,
     controller: &mut ChildProcess,
+    wake_per_state: bool,
 ) -> anyhow::Result<WatchEnd> {
     let ws = ipc::waitset()?;
-    let _state_guard = ws
-        .attach_notification(&ports.state)
-        .map_err(ipc::iox("attach state"))?;
-    let _torque_guard = ws
-        .attach_notification(&ports.torque)
-        .map_err(ipc::iox("attach torque"))?;
+    // The supervisor is off the critical path: unless it must answer every state (the fuzzy
+    // scheduler), it wakes every few ms and drains what queued (the buffers hold ~1 s) instead
+    // of competing with plant and controller for the two cores at every sample.
+    let _state_guard = if wake_per_state {
+        Some(
+            ws.attach_notification(&ports.state)
+                .map_err(ipc::iox("attach state"))?,
+        )
+    } else {
+        None
+    };
     let _events_guard = ws
         .attach_notification(&ports.events_in)
         .map_err(ipc::iox("attach events"))?;
@@ -291,7 +321,7 @@ fn watch(
     let mut controller_reported = false;
     loop {
         let mut failure = None;
-        let turn = ipc::wait_turn(&ws, node, Duration::from_millis(20), |_| {
+        let turn = ipc::wait_turn(&ws, node, BATCH_PERIOD, |_| {
             // Drain every inlet whatever fired: the WaitSet spins on undrained listeners.
             if let Err(e) = drain(ports, collector) {
                 failure = Some(e);
@@ -332,7 +362,24 @@ fn watch(
 }
 
 fn drain(ports: &SupervisorPorts, c: &mut Collector) -> anyhow::Result<()> {
-    ports.state.drain(|s| c.on_state(s))?;
+    let mut failure = None;
+    ports.state.drain(|s| {
+        if let Some(g) = c.on_state(s) {
+            // Connect a controller that subscribed since the last send (its first state, or
+            // after a restart) before handing it the set: a publisher only delivers to the
+            // subscribers it knows.
+            if let Err(e) = ports
+                .gains
+                .refresh()
+                .and_then(|()| ports.gains.send(g).map(drop))
+            {
+                failure.get_or_insert(e);
+            }
+        }
+    })?;
+    if let Some(e) = failure {
+        return Err(e.into());
+    }
     ports.torque.drain(|t| c.on_torque(t))?;
     ports.events_in.drain(|e| c.on_event(e))?;
     ports.gains_in.drain(|g| c.record(Record::Gains(g)))?;
@@ -343,6 +390,7 @@ fn drain(ports: &SupervisorPorts, c: &mut Collector) -> anyhow::Result<()> {
 struct Collector {
     resolved: ResolvedRun,
     recorder: Option<Recorder>,
+    schedule: GainSchedule,
     states: Vec<StateSample>,
     torques: Vec<TorqueSample>,
     final_state: Option<StateSample>,
@@ -361,7 +409,7 @@ struct Collector {
 }
 
 impl Collector {
-    fn new(resolved: &ResolvedRun, recorder: Option<Recorder>) -> Self {
+    fn new(resolved: &ResolvedRun, recorder: Option<Recorder>, schedule: GainSchedule) -> Self {
         let cycles = resolved.scenario.cycles() as usize;
         let progress = ProgressBar::new(resolved.scenario.cycles());
         progress.set_style(
@@ -374,6 +422,7 @@ impl Collector {
         Self {
             resolved: resolved.clone(),
             recorder,
+            schedule,
             states: Vec::with_capacity(cycles + 16),
             torques: Vec::with_capacity(cycles + 16),
             final_state: None,
@@ -407,13 +456,27 @@ impl Collector {
         self.progress.suspend(|| tracing::warn!("{args}"));
     }
 
-    fn on_state(&mut self, s: StateSample) {
+    /// Takes a state; returns the gain set to hand over for the next cycle, if scheduling.
+    fn on_state(&mut self, s: StateSample) -> Option<GainSample> {
         self.record(Record::State(s));
         self.last_state_at = Instant::now();
         if s.is_final() {
             self.final_state = Some(s);
-            return;
+            return None;
         }
+        // e_k exactly as the controller computes it, so lockstep equals offline to the bit.
+        let scenario = &self.resolved.scenario;
+        let v_d = scenario.reference.value(s.step as f64 * scenario.dt_s);
+        let scheduled = self
+            .schedule
+            .next_gains([v_d[0] - s.v[0], v_d[1] - s.v[1]])
+            .map(|g| GainSample {
+                gains: g.to_array(),
+                bumpless: 0,
+                source: GainSource::Fuzzy as u32,
+                state_seq: s.seq,
+                ..Default::default()
+            });
         if s.step > 0 {
             self.lateness.record(s.wake_lateness_ns);
         }
@@ -445,6 +508,7 @@ impl Collector {
                 samples_lost: 0,
             }));
         }
+        scheduled
     }
 
     fn on_torque(&mut self, t: TorqueSample) {
@@ -452,21 +516,6 @@ impl Collector {
         self.latency
             .record(t.publish_ns as i64 - t.state_publish_ns as i64);
         self.compute.record(t.compute_ns as i64);
-        if self
-            .torques
-            .last()
-            .is_none_or(|last| last.gain_set_id != t.gain_set_id)
-            && t.gain_set_id != 0
-        {
-            if let Some(state) = self.states.iter().rev().find(|s| s.seq == t.state_seq) {
-                self.gain_sets.push(GainSetUse {
-                    id: t.gain_set_id,
-                    from_s: state.t_s,
-                    gains: shared::GainSet::from_array(t.gains),
-                    source: "handover".to_string(),
-                });
-            }
-        }
         self.torques.push(t);
     }
 
@@ -481,10 +530,19 @@ impl Collector {
                 self.end_event = Some(e);
                 self.note(format_args!("{}", e.text()));
             }
+            Ok(EventKind::GainSetApplied) => {
+                // Only handovers are announced; the fuzzy scheduler's sets show in the trace.
+                self.gain_sets.push(GainSetUse {
+                    id: e.code as u64,
+                    from_s: e.t_s,
+                    gains: shared::GainSet::from_array(e.values),
+                    source: "handover (supervisor gains)".to_string(),
+                });
+                self.note(format_args!("t = {:.3} s: {}", e.t_s, e.text()));
+            }
             Ok(
                 EventKind::FailSafeEntered
                 | EventKind::FailSafeExited
-                | EventKind::GainSetApplied
                 | EventKind::GainSetRefused
                 | EventKind::Fault,
             ) => {

@@ -38,6 +38,7 @@ fn lockstep_trace_equals_the_offline_simulation_exactly() {
         &[
             &[
                 "run",
+                "--fixed",
                 "--mode",
                 "lockstep",
                 "--out",
@@ -67,6 +68,58 @@ fn lockstep_trace_equals_the_offline_simulation_exactly() {
     );
     assert_eq!(rb["mode"], "lockstep");
     assert_eq!(rb["samples"]["dropped"], 0);
+}
+
+#[test]
+fn lockstep_with_the_fuzzy_scheduler_equals_the_offline_fuzzy_run() {
+    let (_tmp, offline) = out_dir("fuzzy-offline");
+    let (_tmp2, stack) = out_dir("fuzzy-lockstep");
+    let common_args = [
+        "--scenario",
+        "slalom-disturbed",
+        "--duration",
+        "1.5",
+        "--no-plots",
+    ];
+    let out = run(
+        "tuner",
+        &[
+            &["sim", "--fuzzy", "--out", offline.to_str().unwrap()],
+            &common_args[..],
+        ]
+        .concat(),
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    // The fuzzy scheduler is the supervisor's default.
+    let out = run(
+        "supervisor",
+        &[
+            &[
+                "run",
+                "--mode",
+                "lockstep",
+                "--out",
+                stack.to_str().unwrap(),
+            ],
+            &common_args[..],
+        ]
+        .concat(),
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    let (a, b) = (trace_text(&offline), trace_text(&stack));
+    assert!(
+        a == b,
+        "fuzzy traces differ at line {:?}",
+        a.lines().zip(b.lines()).position(|(x, y)| x != y)
+    );
+    assert_eq!(report(&stack)["scheduler"], "fuzzy");
+    // The gains really change from cycle to cycle.
+    let k1: std::collections::BTreeSet<&str> = b
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(15).unwrap())
+        .collect();
+    assert!(k1.len() > 100, "{} distinct k1 values", k1.len());
 }
 
 #[test]
@@ -165,6 +218,7 @@ fn two_stacks_at_the_same_moment_do_not_see_each_other() {
         "supervisor",
         &[
             "run",
+            "--fixed",
             "--mode",
             "lockstep",
             "--scenario",
@@ -270,6 +324,7 @@ fn run_with_handover(
         "supervisor",
         &[
             "run",
+            "--fixed",
             "--scenario",
             "slalom",
             "--duration",

@@ -1,23 +1,34 @@
 //! One 10 s closed-loop `slalom` simulation: 10,000 periods of plant (RK4, 4 substeps), law
-//! `sc` and online metrics, no trace. BENCHMARKS.md records the figures.
+//! `sc` or `sc-discrete` and online metrics, no trace; and the same with the IT2 fuzzy scheduler
+//! choosing the gains every period. BENCHMARKS.md records the figures.
 
+use controller::fuzzy::{FuzzyConfig, It2FuzzyScheduler};
 use controller::LawKind;
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
 use shared::{GainSet, Scenario};
-use tuner::{simulate, SimulationSetup};
+use tuner::{simulate, GainSchedule, SimulationSetup};
 
 fn closed_loop(c: &mut Criterion) {
     let mut group = c.benchmark_group("closed_loop");
-    for (law, name) in [
-        (LawKind::Sc, "slalom_10s_sc"),
-        (LawKind::ScDiscrete, "slalom_10s_sc_discrete"),
+    let fuzzy = GainSchedule::Fuzzy(Box::new(
+        It2FuzzyScheduler::new(FuzzyConfig::default()).unwrap(),
+    ));
+    for (law, schedule, name) in [
+        (LawKind::Sc, GainSchedule::Fixed, "slalom_10s_sc"),
+        (
+            LawKind::ScDiscrete,
+            GainSchedule::Fixed,
+            "slalom_10s_sc_discrete",
+        ),
+        (LawKind::Sc, fuzzy, "slalom_10s_sc_fuzzy"),
     ] {
-        let setup = SimulationSetup {
-            scenario: Scenario::resolve("slalom").unwrap(),
+        let mut setup = SimulationSetup::fixed(
+            Scenario::resolve("slalom").unwrap(),
             law,
-            gains: GainSet::PAPER_DEFAULT,
-            record_trace: false,
-        };
+            GainSet::PAPER_DEFAULT,
+            false,
+        );
+        setup.schedule = schedule;
         group.throughput(Throughput::Elements(setup.scenario.cycles()));
         group.bench_function(name, |b| b.iter(|| simulate(black_box(&setup)).unwrap()));
     }

@@ -1,9 +1,11 @@
 //! The `tuner` command line: argument types shared with the supervisor, and exit codes.
 
 use crate::output::{run_directory, write_run, OutputOptions};
+use crate::schedule::{check_fuzzy_config_for_law, load_fuzzy_config, GainSchedule};
 use crate::simulation::{simulate, SimulationSetup};
 use anyhow::Context;
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use controller::fuzzy::It2FuzzyScheduler;
 use controller::LawKind;
 use shared::{ConfigError, GainFile, GainSet, Metrics, Report, Scenario, Status};
 use std::path::PathBuf;
@@ -25,6 +27,15 @@ pub enum Command {
     Sim(SimArgs),
     /// Rerun the seven gain sets of the paper's Tab. 3 and show our numbers beside the paper's.
     Table(TableArgs),
+    /// Tune k1, k2, T1, T2 with the grey wolf optimiser on one criterion and write a gain file.
+    Gwo(crate::commands::GwoArgs),
+    /// Run the optimiser on a reference function F1-F7 of the GWO paper and print JSON.
+    GwoBenchmark(crate::commands::GwoBenchmarkArgs),
+    /// Print the IT2 fuzzy scheduler's inference for one pair of errors as JSON.
+    FuzzyEval(crate::commands::FuzzyEvalArgs),
+    /// Tab. 3 as a product feature: manual, GWO-tuned and fuzzy-scheduled gains on the nominal
+    /// and the disturbed scenario, as markdown, JSON and overlay plots.
+    Compare(crate::compare::CompareArgs),
 }
 
 /// What to run: scenario, law and gains. The supervisor's `run` takes the same flags.
@@ -57,29 +68,44 @@ pub struct ResolvedRun {
     pub gain_source: String,
 }
 
-const COMMAND_LINE: &str = "command line";
+/// The `file` of errors in command-line flags.
+pub const COMMAND_LINE: &str = "command line";
+
+/// A scenario by name or path, with its horizon replaced by `--duration` if given.
+pub fn resolve_scenario(
+    name_or_path: &str,
+    duration: Option<f64>,
+) -> Result<Scenario, ConfigError> {
+    let mut scenario = Scenario::resolve(name_or_path)?;
+    if let Some(duration) = duration {
+        if !(duration.is_finite() && duration > 0.0) {
+            return Err(ConfigError::new(
+                COMMAND_LINE,
+                "--duration",
+                format!("is {duration}; it must be a finite number of seconds > 0"),
+            ));
+        }
+        if duration < scenario.dt_s {
+            return Err(ConfigError::new(
+                COMMAND_LINE,
+                "--duration",
+                format!("is shorter than one period ({} s)", scenario.dt_s),
+            ));
+        }
+        scenario.duration_s = duration;
+    }
+    Ok(scenario)
+}
 
 impl RunArgs {
+    /// Whether the user chose the initial gains (`--gains` or `--gains-file`).
+    pub fn gains_given(&self) -> bool {
+        self.gains.is_some() || self.gains_file.is_some()
+    }
+
     /// Loads and validates everything before anything starts; errors name the file and field.
     pub fn resolve(&self) -> Result<ResolvedRun, ConfigError> {
-        let mut scenario = Scenario::resolve(&self.scenario)?;
-        if let Some(duration) = self.duration {
-            if !(duration.is_finite() && duration > 0.0) {
-                return Err(ConfigError::new(
-                    COMMAND_LINE,
-                    "--duration",
-                    format!("is {duration}; it must be a finite number of seconds > 0"),
-                ));
-            }
-            if duration < scenario.dt_s {
-                return Err(ConfigError::new(
-                    COMMAND_LINE,
-                    "--duration",
-                    format!("is shorter than one period ({} s)", scenario.dt_s),
-                ));
-            }
-            scenario.duration_s = duration;
-        }
+        let scenario = resolve_scenario(&self.scenario, self.duration)?;
         let (gains, gain_source) = match (&self.gains, &self.gains_file) {
             (Some(list), _) => (
                 GainSet::parse_list(list).map_err(|e| {
@@ -112,12 +138,127 @@ impl RunArgs {
             gain_source,
         })
     }
+
+    /// [`resolve`](Self::resolve) with the gain schedule. A fuzzy run without `--gains` or
+    /// `--gains-file` starts from the scheduler's set for the initial error, so that every
+    /// cycle runs on scheduled gains.
+    pub fn resolve_scheduled(
+        &self,
+        scheduler: &SchedulerArgs,
+        default: SchedulerKind,
+    ) -> Result<ScheduledRun, ConfigError> {
+        let mut run = self.resolve()?;
+        let schedule = scheduler.resolve(default, run.law, run.scenario.dt_s)?;
+        if !self.gains_given() {
+            if let Some(gains) = schedule.initial_gains(&run.scenario) {
+                // The law check of the fuzzy configuration covers this set too.
+                run.gains = gains;
+                run.gain_source = INITIAL_FUZZY_SOURCE.to_string();
+            }
+        }
+        Ok(ScheduledRun { run, schedule })
+    }
+}
+
+/// `source` of a fuzzy run's first gain set when the user gave none.
+pub const INITIAL_FUZZY_SOURCE: &str = "fuzzy scheduler at the initial error e(0)";
+
+/// Which gain scheduler runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SchedulerKind {
+    /// One gain set for the whole run.
+    Fixed,
+    /// The IT2 fuzzy scheduler (paper sec. 5), a new set every cycle.
+    Fuzzy,
+}
+
+/// The gain-scheduler flags, shared by `tuner sim` and the supervisor. `--scheduler fixed|fuzzy`
+/// is the canonical form; `--fuzzy` and `--fixed` are its shorthands, so a command reads
+/// naturally whichever scheduler is the binary's default. `--fuzzy-config` implies fuzzy.
+#[derive(Debug, Clone, Default, Args)]
+pub struct SchedulerArgs {
+    /// Gain scheduler: fixed (the initial gain set throughout) or fuzzy (IT2 fuzzy scheduling
+    /// from each cycle's errors, applied the next cycle).
+    #[arg(long, value_enum, conflicts_with_all = ["fuzzy", "fixed"])]
+    pub scheduler: Option<SchedulerKind>,
+    /// Shorthand for --scheduler fuzzy.
+    #[arg(long, conflicts_with = "fixed")]
+    pub fuzzy: bool,
+    /// Shorthand for --scheduler fixed.
+    #[arg(long, conflicts_with = "fuzzy_config")]
+    pub fixed: bool,
+    /// The fuzzy scheduler's sets and type reduction (TOML; every key optional, defaults of
+    /// DESIGN.md §4). Implies --scheduler fuzzy.
+    #[arg(long, value_name = "FILE")]
+    pub fuzzy_config: Option<PathBuf>,
+}
+
+impl SchedulerArgs {
+    /// The scheduler asked for, `default` when none was.
+    pub fn kind(&self, default: SchedulerKind) -> SchedulerKind {
+        if self.fuzzy {
+            SchedulerKind::Fuzzy
+        } else if self.fixed {
+            SchedulerKind::Fixed
+        } else if let Some(kind) = self.scheduler {
+            kind
+        } else if self.fuzzy_config.is_some() {
+            SchedulerKind::Fuzzy
+        } else {
+            default
+        }
+    }
+
+    /// The schedule for a run of `law` at period `dt`: for fuzzy, the configuration loaded,
+    /// validated and checked against the law, so that no scheduled set can be refused.
+    pub fn resolve(
+        &self,
+        default: SchedulerKind,
+        law: LawKind,
+        dt: f64,
+    ) -> Result<GainSchedule, ConfigError> {
+        match self.kind(default) {
+            SchedulerKind::Fixed => {
+                if let Some(path) = &self.fuzzy_config {
+                    return Err(ConfigError::new(
+                        COMMAND_LINE,
+                        "--fuzzy-config",
+                        format!(
+                            "{} is given but the scheduler is fixed; drop one of them",
+                            path.display()
+                        ),
+                    ));
+                }
+                Ok(GainSchedule::Fixed)
+            }
+            SchedulerKind::Fuzzy => {
+                let config = load_fuzzy_config(self.fuzzy_config.as_deref())?;
+                let file = self.fuzzy_config.as_ref().map_or_else(
+                    || "<default fuzzy configuration>".to_string(),
+                    |p| p.display().to_string(),
+                );
+                check_fuzzy_config_for_law(&config, law, dt, &file)?;
+                let scheduler = It2FuzzyScheduler::new(config)
+                    .map_err(|e| crate::schedule::fuzzy_config_error(&file, e))?;
+                Ok(GainSchedule::Fuzzy(Box::new(scheduler)))
+            }
+        }
+    }
+}
+
+/// A run's validated inputs and the schedule of its gains.
+#[derive(Debug, Clone)]
+pub struct ScheduledRun {
+    pub run: ResolvedRun,
+    pub schedule: GainSchedule,
 }
 
 #[derive(Debug, Args)]
 pub struct SimArgs {
     #[command(flatten)]
     pub run: RunArgs,
+    #[command(flatten)]
+    pub scheduler: SchedulerArgs,
     /// Output folder (default: runs/sim-<scenario>-<time>).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -146,6 +287,10 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {
         Command::Sim(args) => sim(args),
         Command::Table(args) => crate::table::run(&args),
+        Command::Gwo(args) => crate::commands::gwo(&args),
+        Command::GwoBenchmark(args) => crate::commands::gwo_benchmark(&args),
+        Command::FuzzyEval(args) => crate::commands::fuzzy_eval(&args),
+        Command::Compare(args) => crate::compare::run(&args),
     }
 }
 
@@ -180,20 +325,29 @@ pub fn offline_report(
 }
 
 fn sim(args: SimArgs) -> anyhow::Result<i32> {
-    let resolved = args.run.resolve()?;
+    let ScheduledRun {
+        run: resolved,
+        schedule,
+    } = args
+        .run
+        .resolve_scheduled(&args.scheduler, SchedulerKind::Fixed)?;
     let keep_rows = !args.no_trace || !args.no_plots;
+    let scheduler = schedule.name();
     let setup = SimulationSetup {
         scenario: resolved.scenario.clone(),
         law: resolved.law,
         gains: resolved.gains,
+        schedule,
         record_trace: keep_rows,
     };
-    let dir = run_directory(
-        args.out.as_deref(),
-        &format!("sim-{}", resolved.scenario.name),
-    )?;
+    let label = match setup.schedule {
+        GainSchedule::Fixed => format!("sim-{}", resolved.scenario.name),
+        GainSchedule::Fuzzy(_) => format!("sim-{}-fuzzy", resolved.scenario.name),
+    };
+    let dir = run_directory(args.out.as_deref(), &label)?;
     let run = simulate(&setup)?;
-    let report = offline_report(&resolved, run.outcome.clone(), run.metrics, run.cycles);
+    let mut report = offline_report(&resolved, run.outcome.clone(), run.metrics, run.cycles);
+    report.scheduler = scheduler.to_string();
     let files = write_run(
         &dir,
         &report,
@@ -205,6 +359,12 @@ fn sim(args: SimArgs) -> anyhow::Result<i32> {
     )
     .context("writing the run's files")?;
     print_summary(&report);
+    if let GainSchedule::Fuzzy(_) = setup.schedule {
+        println!(
+            "fuzzy scheduler: {} gain sets applied, {} refused (the trace's k1,k2,t1,t2 hold each cycle's gains)",
+            run.gain_updates.applied, run.gain_updates.refused
+        );
+    }
     println!("run folder: {}", files.dir.display());
     if report.outcome.status != Status::Completed {
         eprintln!("error: {}", report.outcome.message);

@@ -4,6 +4,12 @@
 //! The population is evaluated in parallel, but every random number is drawn on the calling thread
 //! in the order `GWO.m` draws them and the leaders are updated in wolf order after each
 //! evaluation round, so a run depends on the seed only, never on the thread count.
+//!
+//! Only the leaders' fitness ever matters: a wolf whose fitness is not below the delta wolf's
+//! cannot enter the archive (the three strict comparisons keep α ≤ β ≤ δ). Each evaluation is
+//! therefore told the delta fitness from before its round as a cutoff, and an objective that can
+//! bound its value from below may stop there ([`Objective::evaluate_below`]); the run is the same
+//! to the bit as with full evaluations.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -15,6 +21,25 @@ use thiserror::Error;
 pub trait Objective: Sync {
     /// The fitness of position `x` (lower is better). NaN is treated as `+inf`.
     fn evaluate(&self, x: &[f64]) -> f64;
+
+    /// The fitness of `x` if it is below `cutoff`; otherwise any value ≥ `cutoff` will do, so an
+    /// objective that knows a lower bound of its value may stop as soon as the bound reaches the
+    /// cutoff. The default evaluates in full.
+    fn evaluate_below(&self, x: &[f64], cutoff: f64) -> f64 {
+        let _ = cutoff;
+        self.evaluate(x)
+    }
+}
+
+/// An objective with its cutoffs ignored: every evaluation runs in full. For measuring what
+/// [`Objective::evaluate_below`] saves; the optimiser's result is the same either way.
+#[derive(Debug, Clone, Copy)]
+pub struct FullEvaluation<'o, O: ?Sized>(pub &'o O);
+
+impl<O: Objective + ?Sized> Objective for FullEvaluation<'_, O> {
+    fn evaluate(&self, x: &[f64]) -> f64 {
+        self.0.evaluate(x)
+    }
 }
 
 impl<F> Objective for F
@@ -234,14 +259,16 @@ impl GreyWolfOptimiser {
         let dim = self.bounds.dimension();
         if threads == 1 {
             return self.hunt(
-                |positions, fitness| evaluate_block(objective, dim, positions, fitness),
+                |positions, fitness, cutoff| {
+                    evaluate_block(objective, dim, positions, fitness, cutoff)
+                },
                 progress,
             );
         }
         let scoped = crossbeam::scope(|scope| {
             let pool = EvaluationPool::start(scope, objective, dim, threads);
             self.hunt(
-                |positions, fitness| pool.evaluate(positions, fitness),
+                |positions, fitness, cutoff| pool.evaluate(positions, fitness, cutoff),
                 progress,
             )
         });
@@ -250,10 +277,11 @@ impl GreyWolfOptimiser {
         scoped.unwrap_or_else(|panic| std::panic::resume_unwind(panic))
     }
 
-    /// The main loop of GWO.m, with the population evaluated by `evaluate`.
+    /// The main loop of GWO.m, with the population evaluated by `evaluate(positions, fitness,
+    /// cutoff)`.
     fn hunt<E, P>(&self, mut evaluate: E, mut progress: P) -> Result<GwoResult, GwoError>
     where
-        E: FnMut(&[f64], &mut [f64]),
+        E: FnMut(&[f64], &mut [f64], f64),
         P: FnMut(usize, f64),
     {
         let n = self.config.wolves;
@@ -284,7 +312,9 @@ impl GreyWolfOptimiser {
             for wolf in positions.chunks_exact_mut(dim) {
                 self.bounds.clamp(wolf);
             }
-            evaluate(&positions, &mut fitness);
+            // δ only falls during the round's updates, so its value from before the round is a
+            // safe cutoff for every wolf of the round.
+            evaluate(&positions, &mut fitness, delta.fitness);
             evaluations += n;
 
             // Strict comparisons in wolf order, exactly the three `if`s of GWO.m: a new alpha
@@ -359,9 +389,10 @@ fn evaluate_block<O: Objective + ?Sized>(
     dim: usize,
     positions: &[f64],
     fitness: &mut [f64],
+    cutoff: f64,
 ) {
     for (x, f) in positions.chunks_exact(dim).zip(fitness.iter_mut()) {
-        let value = objective.evaluate(x);
+        let value = objective.evaluate_below(x, cutoff);
         *f = if value.is_nan() { f64::INFINITY } else { value };
     }
 }
@@ -370,6 +401,7 @@ fn evaluate_block<O: Objective + ?Sized>(
 struct EvaluationJob {
     first_wolf: usize,
     positions: Vec<f64>,
+    cutoff: f64,
 }
 
 /// What a worker sends back for a job: its fitness values, or the objective's panic.
@@ -380,8 +412,9 @@ type EvaluationOutcome = (usize, std::thread::Result<Vec<f64>>);
 struct EvaluationPool<'o, O: ?Sized> {
     objective: &'o O,
     dim: usize,
-    threads: usize,
     jobs: crossbeam::channel::Sender<EvaluationJob>,
+    /// The calling thread takes jobs from the same queue as the workers.
+    job_queue: crossbeam::channel::Receiver<EvaluationJob>,
     outcomes: crossbeam::channel::Receiver<EvaluationOutcome>,
 }
 
@@ -406,7 +439,7 @@ impl<'o, O: Objective + ?Sized> EvaluationPool<'o, O> {
                 for job in job_queue.iter() {
                     let outcome = std::panic::catch_unwind(AssertUnwindSafe(|| {
                         let mut fitness = vec![0.0; job.positions.len() / dim];
-                        evaluate_block(objective, dim, &job.positions, &mut fitness);
+                        evaluate_block(objective, dim, &job.positions, &mut fitness, job.cutoff);
                         fitness
                     }));
                     if outcome_sender.send((job.first_wolf, outcome)).is_err() {
@@ -418,34 +451,40 @@ impl<'o, O: Objective + ?Sized> EvaluationPool<'o, O> {
         Self {
             objective,
             dim,
-            threads,
             jobs,
+            job_queue,
             outcomes,
         }
     }
 
-    /// Splits the wolves into `threads` contiguous shares, evaluates the first on the calling
-    /// thread and the rest on the workers. Each value lands at its wolf's index, so the result
-    /// does not depend on which thread finished first.
-    fn evaluate(&self, positions: &[f64], fitness: &mut [f64]) {
-        let per_share = fitness.len().div_ceil(self.threads);
-        let mut sent = 0;
-        for (share, block) in positions.chunks(per_share * self.dim).enumerate().skip(1) {
+    /// Queues one job per wolf and works the queue on the calling thread too, so that the
+    /// threads share the round evenly even when evaluation times differ by orders of magnitude
+    /// (runs stopped at the cutoff next to full ones). Each value lands at its wolf's index, so
+    /// the result does not depend on which thread evaluated which wolf.
+    fn evaluate(&self, positions: &[f64], fitness: &mut [f64], cutoff: f64) {
+        for (wolf, x) in positions.chunks_exact(self.dim).enumerate() {
             let job = EvaluationJob {
-                first_wolf: share * per_share,
-                positions: block.to_vec(),
+                first_wolf: wolf,
+                positions: x.to_vec(),
+                cutoff,
             };
-            // The workers hold the receiver for as long as the pool exists.
-            self.jobs.send(job).expect("evaluation workers stopped");
-            sent += 1;
+            // The pool holds a receiver for as long as it exists.
+            self.jobs.send(job).expect("evaluation queue closed");
         }
-        evaluate_block(
-            self.objective,
-            self.dim,
-            &positions[..per_share * self.dim],
-            &mut fitness[..per_share],
-        );
-        for _ in 0..sent {
+        // Jobs whose outcome the workers still owe.
+        let mut outstanding = fitness.len();
+        while let Ok(job) = self.job_queue.try_recv() {
+            let wolf = job.first_wolf;
+            evaluate_block(
+                self.objective,
+                self.dim,
+                &job.positions,
+                &mut fitness[wolf..wolf + 1],
+                job.cutoff,
+            );
+            outstanding -= 1;
+        }
+        for _ in 0..outstanding {
             let (first_wolf, outcome) = self.outcomes.recv().expect("evaluation workers stopped");
             match outcome {
                 Ok(values) => {
@@ -541,6 +580,54 @@ mod tests {
             bits(&reference.best_position),
             bits(&other_seed.best_position)
         );
+    }
+
+    /// Rosenbrock summed term by term, stopping once the partial sum reaches the cutoff; counts
+    /// the terms it computed.
+    struct TruncatedRosenbrock {
+        terms: AtomicUsize,
+    }
+
+    impl Objective for TruncatedRosenbrock {
+        fn evaluate(&self, x: &[f64]) -> f64 {
+            self.evaluate_below(x, f64::INFINITY)
+        }
+
+        fn evaluate_below(&self, x: &[f64], cutoff: f64) -> f64 {
+            let mut sum = 0.0;
+            for w in x.windows(2) {
+                self.terms.fetch_add(1, Ordering::Relaxed);
+                sum += 100.0 * (w[1] - w[0] * w[0]).powi(2) + (w[0] - 1.0).powi(2);
+                if sum >= cutoff {
+                    break;
+                }
+            }
+            sum
+        }
+    }
+
+    #[test]
+    fn stopping_at_the_cutoff_changes_nothing_but_the_work_done() {
+        let bounds = Bounds::uniform(10, -30.0, 30.0).unwrap();
+        for threads in [1, 2] {
+            let full = TruncatedRosenbrock {
+                terms: AtomicUsize::new(0),
+            };
+            let reference = run(&bounds, 13, 40, 42, threads, &FullEvaluation(&full));
+            let truncated = TruncatedRosenbrock {
+                terms: AtomicUsize::new(0),
+            };
+            let result = run(&bounds, 13, 40, 42, threads, &truncated);
+            assert_eq!(bits(&result.best_position), bits(&reference.best_position));
+            assert_eq!(bits(&result.convergence), bits(&reference.convergence));
+            assert_eq!(result.evaluations, reference.evaluations);
+            let (saved, all) = (
+                truncated.terms.load(Ordering::Relaxed),
+                full.terms.load(Ordering::Relaxed),
+            );
+            assert_eq!(all, 13 * 40 * 9);
+            assert!(saved < all, "{saved} of {all} terms");
+        }
     }
 
     #[test]

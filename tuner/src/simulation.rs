@@ -3,7 +3,12 @@
 //! Period k: the plant's state at t_k = k·h goes to the controller, whose torque is held by the
 //! plant over [t_k, t_{k+1}). Metrics accumulate online; the trace, when asked for, is kept in
 //! memory (capacity reserved up front) and written after the loop.
+//!
+//! With a fuzzy [`GainSchedule`] the errors of cycle k choose the gains of cycle k+1, applied
+//! at the start of that cycle without re-initialising the integral (the paper's way); see
+//! [`crate::schedule`].
 
+use crate::schedule::GainSchedule;
 use controller::{Controller, LawKind};
 use plant::{Plant, PlantStop};
 use shared::{
@@ -15,8 +20,32 @@ use shared::{
 pub struct SimulationSetup {
     pub scenario: Scenario,
     pub law: LawKind,
+    /// The gains of cycle 0 (and of every cycle, for [`GainSchedule::Fixed`]).
     pub gains: GainSet,
+    pub schedule: GainSchedule,
     pub record_trace: bool,
+}
+
+impl SimulationSetup {
+    /// A run with one gain set throughout.
+    pub fn fixed(scenario: Scenario, law: LawKind, gains: GainSet, record_trace: bool) -> Self {
+        Self {
+            scenario,
+            law,
+            gains,
+            schedule: GainSchedule::Fixed,
+            record_trace,
+        }
+    }
+}
+
+/// What became of the scheduler's gain sets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct GainUpdates {
+    /// Sets the controller took.
+    pub applied: u64,
+    /// Sets it refused (it kept the previous gains).
+    pub refused: u64,
 }
 
 /// What one run produced.
@@ -27,6 +56,15 @@ pub struct SimulationRun {
     /// Periods simulated.
     pub cycles: u64,
     pub trace: Vec<TraceRow>,
+    pub gain_updates: GainUpdates,
+}
+
+/// Whether a run goes on after a cycle; see [`simulate_while`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Continue {
+    Yes,
+    /// End the run `aborted` now.
+    Stop,
 }
 
 /// One trace row from the plant's sample and the controller's answer to it. The supervisor
@@ -60,6 +98,16 @@ pub fn metrics_for(scenario: &Scenario) -> MetricsAccumulator {
 
 /// Runs the closed loop over the scenario's horizon. Refuses gains the law cannot use.
 pub fn simulate(setup: &SimulationSetup) -> Result<SimulationRun, FieldError> {
+    simulate_while(setup, |_| Continue::Yes)
+}
+
+/// [`simulate`], asking `after_cycle` after each completed cycle whether to go on: an
+/// optimiser stops a run once its cost so far proves it cannot matter. A stopped run ends
+/// `aborted`, its metrics covering the cycles done.
+pub fn simulate_while(
+    setup: &SimulationSetup,
+    mut after_cycle: impl FnMut(&MetricsAccumulator) -> Continue,
+) -> Result<SimulationRun, FieldError> {
     let scenario = &setup.scenario;
     let mut controller = Controller::new(setup.law, setup.gains, scenario)?;
     let mut plant = Plant::new(scenario);
@@ -75,7 +123,16 @@ pub fn simulate(setup: &SimulationSetup) -> Result<SimulationRun, FieldError> {
         message: format!("completed {cycles} periods"),
         t_s: cycles as f64 * scenario.dt_s,
     };
-    for _ in 0..cycles {
+    let mut updates = GainUpdates::default();
+    let mut scheduled: Option<GainSet> = None;
+    for k in 0..cycles {
+        // The set chosen from the previous cycle's errors, at this cycle's start.
+        if let Some(gains) = scheduled.take() {
+            match controller.set_gains(gains, false) {
+                Ok(()) => updates.applied += 1,
+                Err(_) => updates.refused += 1,
+            }
+        }
         let sample = plant.sample();
         let out = controller.compute(sample.step, &sample.state);
         if !out.is_finite() {
@@ -93,8 +150,18 @@ pub fn simulate(setup: &SimulationSetup) -> Result<SimulationRun, FieldError> {
         if setup.record_trace {
             trace.push(trace_row(&sample, &out));
         }
+        scheduled = setup.schedule.next_gains(out.e);
         if let Err(stop) = plant.step(out.tau) {
             outcome = stop_outcome(&stop);
+            break;
+        }
+        if k + 1 < cycles && after_cycle(&metrics) == Continue::Stop {
+            let t_s = plant.time();
+            outcome = Outcome {
+                status: Status::Aborted,
+                message: format!("stopped by the caller at t = {t_s:.3} s"),
+                t_s,
+            };
             break;
         }
     }
@@ -103,6 +170,7 @@ pub fn simulate(setup: &SimulationSetup) -> Result<SimulationRun, FieldError> {
         metrics: metrics.finish(),
         cycles: plant.step_index(),
         trace,
+        gain_updates: updates,
     })
 }
 
@@ -125,14 +193,118 @@ pub fn stop_outcome(stop: &PlantStop) -> Outcome {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::schedule::scheduled_gains;
+    use controller::fuzzy::{FuzzyConfig, It2FuzzyScheduler};
+
+    fn fuzzy(name: &str, law: LawKind, config: FuzzyConfig) -> SimulationSetup {
+        let scheduler = It2FuzzyScheduler::new(config).unwrap();
+        let mut s = setup(name, law, GainSet::PAPER_DEFAULT);
+        s.schedule = GainSchedule::Fuzzy(Box::new(scheduler));
+        s.gains = s.schedule.initial_gains(&s.scenario).unwrap();
+        s
+    }
+
+    #[test]
+    fn fuzzy_gains_apply_exactly_one_cycle_after_the_errors_that_chose_them() {
+        let s = fuzzy("slalom-disturbed", LawKind::Sc, FuzzyConfig::default());
+        let GainSchedule::Fuzzy(scheduler) = &s.schedule else {
+            unreachable!()
+        };
+        let run = simulate(&s).unwrap();
+        assert_eq!(run.outcome.status, Status::Completed);
+        assert_eq!(run.trace[0].gains, s.gains.to_array());
+        for k in 1..run.trace.len() {
+            let expected = scheduled_gains(scheduler, run.trace[k - 1].e).to_array();
+            assert_eq!(run.trace[k].gains, expected, "cycle {k}");
+            // Not a vacuous check: the same-cycle schedule would differ.
+            if k == 1 {
+                assert_ne!(
+                    scheduled_gains(scheduler, run.trace[k].e).to_array(),
+                    expected
+                );
+            }
+        }
+        assert_eq!(
+            run.gain_updates,
+            GainUpdates {
+                applied: run.cycles - 1,
+                refused: 0
+            }
+        );
+        let t1: Vec<f64> = run.trace.iter().map(|r| r.gains[2]).collect();
+        let spread = t1.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            - t1.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(spread > 1e-3, "T1 hardly moved: {spread}");
+    }
+
+    #[test]
+    fn fuzzy_sc_beats_the_papers_first_manual_set_on_iae_under_disturbance() {
+        let fuzzy = simulate(&fuzzy(
+            "slalom-disturbed",
+            LawKind::Sc,
+            FuzzyConfig::default(),
+        ))
+        .unwrap();
+        let manual = simulate(&setup(
+            "slalom-disturbed",
+            LawKind::Sc,
+            GainSet::new(10.0, 10.0, 0.1, 0.1),
+        ))
+        .unwrap();
+        assert_eq!(fuzzy.outcome.status, Status::Completed);
+        assert_eq!(manual.outcome.status, Status::Completed);
+        let (f, m) = (fuzzy.metrics.total.iae, manual.metrics.total.iae);
+        assert!(f < m, "fuzzy IAE {f} vs manual {m}");
+    }
+
+    #[test]
+    fn refused_scheduled_sets_are_counted_and_the_old_gains_kept() {
+        let mut config = FuzzyConfig::default();
+        // Every T1 below h/2 = 0.5 ms, which law `sc` refuses.
+        config.outputs.t1.s = [0.0001, 0.0002];
+        config.outputs.t1.m = [0.0002, 0.0003];
+        config.outputs.t1.b = [0.0003, 0.0004];
+        let mut s = fuzzy("slalom", LawKind::Sc, config);
+        s.gains = GainSet::PAPER_DEFAULT;
+        let run = simulate(&s).unwrap();
+        assert_eq!(run.outcome.status, Status::Completed);
+        assert_eq!(
+            run.gain_updates,
+            GainUpdates {
+                applied: 0,
+                refused: run.cycles - 1
+            }
+        );
+        assert!(run
+            .trace
+            .iter()
+            .all(|r| r.gains == GainSet::PAPER_DEFAULT.to_array()));
+        // The same configuration under sc-discrete, which takes any T > 0, is applied.
+        s.law = LawKind::ScDiscrete;
+        s.scenario.duration_s = 0.1;
+        let run = simulate(&s).unwrap();
+        assert_eq!(run.gain_updates.refused, 0);
+        assert!(run.trace[1].gains[2] < 0.0005);
+    }
+
+    #[test]
+    fn a_caller_can_stop_a_run_early() {
+        let s = setup("slalom", LawKind::Sc, GainSet::PAPER_DEFAULT);
+        let run = simulate_while(&s, |m| {
+            if m.samples() >= 100 {
+                Continue::Stop
+            } else {
+                Continue::Yes
+            }
+        })
+        .unwrap();
+        assert_eq!(run.outcome.status, Status::Aborted);
+        assert_eq!(run.cycles, 100);
+        assert_eq!(run.metrics.samples, 100);
+    }
 
     fn setup(name: &str, law: LawKind, gains: GainSet) -> SimulationSetup {
-        SimulationSetup {
-            scenario: Scenario::resolve(name).unwrap(),
-            law,
-            gains,
-            record_trace: true,
-        }
+        SimulationSetup::fixed(Scenario::resolve(name).unwrap(), law, gains, true)
     }
 
     /// e(t) = α e^{−t/k} + β e^{−t/T}, α = e₀T/(T − k), β = e₀ − α (DESIGN.md §4).

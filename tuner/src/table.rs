@@ -104,12 +104,12 @@ pub fn compute(scenario: &Scenario) -> anyhow::Result<Vec<TableRow>> {
     PAPER_TABLE_3
         .iter()
         .map(|paper| {
-            let run = simulate(&SimulationSetup {
-                scenario: scenario.clone(),
-                law: LawKind::Sc,
-                gains: paper.gains,
-                record_trace: false,
-            })?;
+            let run = simulate(&SimulationSetup::fixed(
+                scenario.clone(),
+                LawKind::Sc,
+                paper.gains,
+                false,
+            ))?;
             let m = &run.metrics;
             let convergence_time_s = match (m.v.settling_time_s, m.psi_dot.settling_time_s) {
                 (Some(a), Some(b)) => Some(a.max(b)),

@@ -1,0 +1,632 @@
+//! `tuner compare`: the paper's Tab. 3 as a product feature. The three manual gain sets of
+//! Tab. 3, GWO tuned afresh (seeded) under each of the four criteria, and the IT2 fuzzy
+//! scheduler, each run on the nominal scenario and on its disturbed variant.
+//!
+//! GWO tunes on the nominal variant only, as the paper tunes offline on the model; the
+//! disturbed variant then shows how each gain set copes with what it was not tuned for.
+
+use crate::cli::{resolve_scenario, COMMAND_LINE};
+use crate::commands::{gwo_source, iteration_bar, OptimiserArgs};
+use crate::output::run_directory;
+use crate::schedule::{check_fuzzy_config_for_law, load_fuzzy_config, GainSchedule};
+use crate::simulation::{simulate, SimulationRun, SimulationSetup};
+use crate::table::PAPER_TABLE_3;
+use crate::tuning::{tune, TuningProblem};
+use anyhow::Context;
+use clap::Args;
+use controller::fuzzy::It2FuzzyScheduler;
+use controller::LawKind;
+use shared::metrics::ChannelMetrics;
+use shared::{ConfigError, Criterion, DisturbanceSpec, GainSet, Scenario, Status};
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// The nominal scenario (name or TOML file); the disturbed variant adds the paper's
+    /// d = [sin πt, cos πt] (eq. 43) to it.
+    #[arg(long, default_value = "slalom")]
+    pub scenario: String,
+    /// sc or sc-discrete.
+    #[arg(long, default_value = "sc")]
+    pub law: LawKind,
+    #[command(flatten)]
+    pub optimiser: OptimiserArgs,
+    /// Fuzzy configuration (TOML) of the fuzzy column; the defaults of DESIGN.md §4 without it.
+    #[arg(long, value_name = "FILE")]
+    pub fuzzy_config: Option<PathBuf>,
+    /// Output folder (default: runs/compare-<scenario>-<time>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Do not write the overlay plots.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+/// The scenario with the paper's disturbance (eq. 43) added, named `<name>-disturbed`. For
+/// `slalom` and `paper` this is exactly the shipped `-disturbed` scenario.
+pub fn disturbed_variant(nominal: &Scenario) -> Scenario {
+    let mut s = nominal.clone();
+    s.disturbance
+        .push(DisturbanceSpec::Paper { gain: [1.0, 1.0] });
+    s.name = format!("{}-disturbed", nominal.name);
+    s.description = format!(
+        "{} with the paper's disturbance d = [sin pi t, cos pi t] (eq. 43) added",
+        nominal.name
+    );
+    s
+}
+
+/// How a column's gains are chosen.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ContenderKind {
+    /// A column of the paper's Tab. 3.
+    Manual,
+    /// Tuned here by GWO on the nominal scenario.
+    Gwo {
+        criterion: Criterion,
+        fitness: f64,
+        evaluations: usize,
+        convergence: Vec<f64>,
+    },
+    /// The IT2 fuzzy scheduler.
+    Fuzzy,
+}
+
+/// One column of the comparison.
+#[derive(Debug, Clone)]
+pub struct Contender {
+    pub label: String,
+    pub kind: ContenderKind,
+    /// Fixed gains, or for the fuzzy column `None` (its initial set depends on the scenario).
+    pub gains: Option<GainSet>,
+    pub schedule: GainSchedule,
+}
+
+/// All columns run on one variant of the scenario.
+#[derive(Debug, Clone)]
+pub struct VariantRuns {
+    pub scenario: Scenario,
+    pub disturbed: bool,
+    /// In the order of [`Comparison::contenders`].
+    pub runs: Vec<SimulationRun>,
+}
+
+#[derive(Debug, Clone)]
+pub struct Comparison {
+    pub law: LawKind,
+    pub contenders: Vec<Contender>,
+    pub variants: Vec<VariantRuns>,
+}
+
+/// The manual columns of Tab. 3 and one GWO column per criterion (tuned by `tune_one`), then
+/// the fuzzy column.
+pub fn contenders(
+    scheduler: It2FuzzyScheduler,
+    mut tune_one: impl FnMut(Criterion) -> anyhow::Result<(GainSet, ContenderKind)>,
+) -> anyhow::Result<Vec<Contender>> {
+    let mut out: Vec<Contender> = PAPER_TABLE_3
+        .iter()
+        .filter(|c| c.label.starts_with("manual"))
+        .map(|c| Contender {
+            label: c.label.to_string(),
+            kind: ContenderKind::Manual,
+            gains: Some(c.gains),
+            schedule: GainSchedule::Fixed,
+        })
+        .collect();
+    for criterion in Criterion::ALL {
+        let (gains, kind) = tune_one(criterion)?;
+        out.push(Contender {
+            label: format!("GWO {}", criterion.name().to_uppercase()),
+            kind,
+            gains: Some(gains),
+            schedule: GainSchedule::Fixed,
+        });
+    }
+    out.push(Contender {
+        label: "fuzzy".to_string(),
+        kind: ContenderKind::Fuzzy,
+        gains: None,
+        schedule: GainSchedule::Fuzzy(Box::new(scheduler)),
+    });
+    Ok(out)
+}
+
+/// Runs every contender on `nominal` and on its disturbed variant, with traces.
+pub fn run_variants(
+    nominal: &Scenario,
+    law: LawKind,
+    contenders: &[Contender],
+) -> anyhow::Result<Vec<VariantRuns>> {
+    [(nominal.clone(), false), (disturbed_variant(nominal), true)]
+        .into_iter()
+        .map(|(scenario, disturbed)| {
+            let runs = contenders
+                .iter()
+                .map(|c| {
+                    let gains = c
+                        .gains
+                        .or_else(|| c.schedule.initial_gains(&scenario))
+                        .expect("a contender without gains is scheduled");
+                    let setup = SimulationSetup {
+                        scenario: scenario.clone(),
+                        law,
+                        gains,
+                        schedule: c.schedule.clone(),
+                        record_trace: true,
+                    };
+                    simulate(&setup).with_context(|| format!("{} on {}", c.label, scenario.name))
+                })
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            Ok(VariantRuns {
+                scenario,
+                disturbed,
+                runs,
+            })
+        })
+        .collect()
+}
+
+/// A number in 4 significant digits, fixed-point where that stays short.
+pub fn fmt_num(x: f64) -> String {
+    if x == 0.0 {
+        return "0".into();
+    }
+    if !x.is_finite() {
+        return x.to_string();
+    }
+    let magnitude = x.abs().log10().floor() as i32;
+    if (-3..5).contains(&magnitude) {
+        format!("{:.*}", (3 - magnitude).max(0) as usize, x)
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
+fn fmt_time(t: Option<f64>) -> String {
+    t.map_or_else(|| "-".into(), |t| format!("{t:.3}"))
+}
+
+fn status_name(status: Status) -> &'static str {
+    match status {
+        Status::Completed => "completed",
+        Status::Singular => "singular",
+        Status::Diverged => "diverged",
+        Status::Aborted => "aborted",
+    }
+}
+
+/// One metric row: label and the value of each run.
+type Row = (String, Box<dyn Fn(&SimulationRun) -> String>);
+
+fn channel_rows(
+    name: &'static str,
+    unit: &'static str,
+    channel: fn(&SimulationRun) -> &ChannelMetrics,
+) -> Vec<Row> {
+    let row = |label: String, f: Box<dyn Fn(&SimulationRun) -> String>| (label, f);
+    vec![
+        row(
+            format!("mean \\|e_{name}\\| ({unit})"),
+            Box::new(move |r| fmt_num(channel(r).mean_abs_error)),
+        ),
+        row(
+            format!("max \\|e_{name}\\| ({unit})"),
+            Box::new(move |r| fmt_num(channel(r).max_abs_error)),
+        ),
+        row(
+            format!("ISE {name}"),
+            Box::new(move |r| fmt_num(channel(r).ise)),
+        ),
+        row(
+            format!("ITSE {name}"),
+            Box::new(move |r| fmt_num(channel(r).itse)),
+        ),
+        row(
+            format!("IAE {name}"),
+            Box::new(move |r| fmt_num(channel(r).iae)),
+        ),
+        row(
+            format!("ITAE {name}"),
+            Box::new(move |r| fmt_num(channel(r).itae)),
+        ),
+        row(
+            format!("rise {name} (s)"),
+            Box::new(move |r| fmt_time(channel(r).rise_time_s)),
+        ),
+        row(
+            format!("settle {name} (s)"),
+            Box::new(move |r| fmt_time(channel(r).settling_time_s)),
+        ),
+    ]
+}
+
+/// The gain column of a run: the fixed value, or the scheduled range.
+fn gain_cell(run: &SimulationRun, contender: &Contender, index: usize) -> String {
+    match contender.gains {
+        Some(g) => fmt_num(g.to_array()[index]),
+        None => {
+            let values = run.trace.iter().map(|r| r.gains[index]);
+            let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(v), hi.max(v))
+            });
+            format!("{}–{}", fmt_num(lo), fmt_num(hi))
+        }
+    }
+}
+
+/// Contenders ordered by a total criterion on one variant (completed runs first).
+pub fn ranking(variant: &VariantRuns, criterion: Criterion) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..variant.runs.len()).collect();
+    let key = |i: usize| {
+        let r = &variant.runs[i];
+        (
+            r.outcome.status != Status::Completed,
+            r.metrics.total.get(criterion),
+        )
+    };
+    order.sort_by(|&a, &b| {
+        let (ka, kb) = (key(a), key(b));
+        ka.0.cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
+    });
+    order
+}
+
+impl Comparison {
+    /// The markdown report: one table per variant (rows are metrics, columns contenders, as in
+    /// Tab. 3) and the ranking of every column under each summed criterion.
+    pub fn markdown(&self, header: &str) -> String {
+        let mut md = String::new();
+        let _ = writeln!(md, "{header}");
+        let mut rows: Vec<Row> = Vec::new();
+        rows.push((
+            "outcome".into(),
+            Box::new(|r| status_name(r.outcome.status).to_string()),
+        ));
+        rows.extend(channel_rows("v", "m/s", |r| &r.metrics.v));
+        rows.extend(channel_rows("ψ̇", "rad/s", |r| &r.metrics.psi_dot));
+        for (label, i) in [("τ1 peak (N·m)", 0), ("τ2 peak (N·m)", 1)] {
+            rows.push((
+                label.into(),
+                Box::new(move |r| fmt_num(r.metrics.torque.peak[i])),
+            ));
+        }
+        for (label, i) in [("τ1 TV (N·m/s)", 0), ("τ2 TV (N·m/s)", 1)] {
+            rows.push((
+                label.into(),
+                Box::new(move |r| fmt_num(r.metrics.torque.total_variation_per_s[i])),
+            ));
+        }
+        for criterion in Criterion::ALL {
+            rows.push((
+                format!("Σ {}", criterion.name().to_uppercase()),
+                Box::new(move |r| fmt_num(r.metrics.total.get(criterion))),
+            ));
+        }
+
+        for variant in &self.variants {
+            let s = &variant.scenario;
+            let _ = writeln!(
+                md,
+                "\n## {} ({} s, h = {} s, law {}){}\n",
+                s.name,
+                s.duration_s,
+                s.dt_s,
+                self.law,
+                if variant.disturbed {
+                    ": the nominal scenario with d = [sin πt, cos πt] (eq. 43) added"
+                } else {
+                    ""
+                }
+            );
+            let _ = write!(md, "| metric |");
+            for c in &self.contenders {
+                let _ = write!(md, " {} |", c.label);
+            }
+            let _ = write!(md, "\n|---|");
+            for _ in &self.contenders {
+                let _ = write!(md, "---:|");
+            }
+            md.push('\n');
+            for (index, name) in ["k1", "k2", "T1 (s)", "T2 (s)"].into_iter().enumerate() {
+                let _ = write!(md, "| {name} |");
+                for (c, r) in self.contenders.iter().zip(&variant.runs) {
+                    let _ = write!(md, " {} |", gain_cell(r, c, index));
+                }
+                md.push('\n');
+            }
+            for (label, value) in &rows {
+                let _ = write!(md, "| {label} |");
+                for r in &variant.runs {
+                    let _ = write!(md, " {} |", value(r));
+                }
+                md.push('\n');
+            }
+            let _ = writeln!(
+                md,
+                "\nRanking on {} (Σ over both channels, best first):\n",
+                s.name
+            );
+            for criterion in Criterion::ALL {
+                let order = ranking(variant, criterion);
+                let names: Vec<String> = order
+                    .iter()
+                    .map(|&i| {
+                        format!(
+                            "{} {}",
+                            self.contenders[i].label,
+                            fmt_num(variant.runs[i].metrics.total.get(criterion))
+                        )
+                    })
+                    .collect();
+                let fuzzy = self
+                    .contenders
+                    .iter()
+                    .position(|c| c.kind == ContenderKind::Fuzzy);
+                let among_gwo = fuzzy.map(|f| {
+                    order
+                        .iter()
+                        .filter(|&&i| {
+                            matches!(
+                                self.contenders[i].kind,
+                                ContenderKind::Gwo { .. } | ContenderKind::Fuzzy
+                            )
+                        })
+                        .position(|&i| i == f)
+                        .map_or(0, |p| p + 1)
+                });
+                let _ = write!(
+                    md,
+                    "- Σ {}: {}",
+                    criterion.name().to_uppercase(),
+                    names.join(" < ")
+                );
+                if let (Some(f), Some(rank)) = (fuzzy, among_gwo) {
+                    let overall = order.iter().position(|&i| i == f).map_or(0, |p| p + 1);
+                    let _ = write!(
+                        md,
+                        " — fuzzy ranks {overall}/{} overall, {rank}/5 against the four GWO sets",
+                        order.len()
+                    );
+                }
+                md.push('\n');
+            }
+        }
+        md
+    }
+
+    pub fn to_json(&self) -> serde_json::Value {
+        let contenders: Vec<serde_json::Value> = self
+            .contenders
+            .iter()
+            .map(|c| {
+                let mut value = serde_json::json!({
+                    "label": c.label,
+                    "kind": match c.kind {
+                        ContenderKind::Manual => "manual",
+                        ContenderKind::Gwo { .. } => "gwo",
+                        ContenderKind::Fuzzy => "fuzzy",
+                    },
+                    "gains": c.gains,
+                    "scheduler": c.schedule.name(),
+                });
+                if let ContenderKind::Gwo {
+                    criterion,
+                    fitness,
+                    evaluations,
+                    convergence,
+                } = &c.kind
+                {
+                    value["gwo"] = serde_json::json!({
+                        "criterion": criterion,
+                        "fitness": fitness,
+                        "evaluations": evaluations,
+                        "convergence": convergence,
+                    });
+                }
+                value
+            })
+            .collect();
+        let variants: Vec<serde_json::Value> = self
+            .variants
+            .iter()
+            .map(|v| {
+                let runs: Vec<serde_json::Value> = self
+                    .contenders
+                    .iter()
+                    .zip(&v.runs)
+                    .map(|(c, r)| {
+                        serde_json::json!({
+                            "label": c.label,
+                            "initial_gains": r.trace.first().map(|row| GainSet::from_array(row.gains)),
+                            "outcome": r.outcome,
+                            "metrics": r.metrics,
+                            "gain_updates": {
+                                "applied": r.gain_updates.applied,
+                                "refused": r.gain_updates.refused,
+                            },
+                        })
+                    })
+                    .collect();
+                let ranking: serde_json::Map<String, serde_json::Value> = Criterion::ALL
+                    .into_iter()
+                    .map(|criterion| {
+                        let labels: Vec<&str> = ranking(v, criterion)
+                            .into_iter()
+                            .map(|i| self.contenders[i].label.as_str())
+                            .collect();
+                        (criterion.name().to_string(), serde_json::json!(labels))
+                    })
+                    .collect();
+                serde_json::json!({
+                    "scenario": v.scenario.name,
+                    "disturbed": v.disturbed,
+                    "runs": runs,
+                    "ranking": ranking,
+                })
+            })
+            .collect();
+        serde_json::json!({
+            "law": self.law.name(),
+            "contenders": contenders,
+            "variants": variants,
+        })
+    }
+}
+
+pub fn run(args: &CompareArgs) -> anyhow::Result<i32> {
+    let nominal = resolve_scenario(&args.scenario, None)?;
+    if !matches!(args.law, LawKind::Sc | LawKind::ScDiscrete) {
+        return Err(ConfigError::new(
+            COMMAND_LINE,
+            "--law",
+            format!(
+                "is `{}`; compare runs the synergetic laws sc and sc-discrete",
+                args.law
+            ),
+        )
+        .into());
+    }
+    let config = args.optimiser.config()?;
+    // Validate every criterion's problem before the first simulation.
+    let problems: Vec<TuningProblem> = Criterion::ALL
+        .into_iter()
+        .map(|c| args.optimiser.problem(nominal.clone(), args.law, c))
+        .collect::<Result<_, _>>()?;
+    let fuzzy_config = load_fuzzy_config(args.fuzzy_config.as_deref())?;
+    let fuzzy_file = args.fuzzy_config.as_ref().map_or_else(
+        || "<default fuzzy configuration>".into(),
+        |p| p.display().to_string(),
+    );
+    check_fuzzy_config_for_law(&fuzzy_config, args.law, nominal.dt_s, &fuzzy_file)?;
+    let scheduler = It2FuzzyScheduler::new(fuzzy_config)
+        .map_err(|e| crate::schedule::fuzzy_config_error(&fuzzy_file, e))?;
+    let dir = run_directory(args.out.as_deref(), &format!("compare-{}", nominal.name))?;
+
+    let started = std::time::Instant::now();
+    let contenders = contenders(scheduler, |criterion| {
+        let problem = &problems[Criterion::ALL
+            .iter()
+            .position(|c| *c == criterion)
+            .expect("every criterion has a problem")];
+        let bar = iteration_bar(config.iterations, gwo_source(criterion));
+        let result = tune(problem, config, |_, best| {
+            bar.set_message(format!("{best:.6e}"));
+            bar.inc(1);
+        })?;
+        bar.finish_and_clear();
+        let g = result.gains;
+        let file = shared::GainFile {
+            k1: g.k1,
+            k2: g.k2,
+            t1: g.t1,
+            t2: g.t2,
+            source: Some(gwo_source(criterion)),
+        };
+        let path = dir.join(format!("{}.toml", gwo_source(criterion)));
+        std::fs::write(&path, file.to_toml())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        Ok((
+            result.gains,
+            ContenderKind::Gwo {
+                criterion,
+                fitness: result.evaluation.fitness,
+                evaluations: result.evaluations,
+                convergence: result.convergence,
+            },
+        ))
+    })?;
+    let tuning_s = started.elapsed().as_secs_f64();
+    let variants = run_variants(&nominal, args.law, &contenders)?;
+    let comparison = Comparison {
+        law: args.law,
+        contenders,
+        variants,
+    };
+
+    let header = format!(
+        "# Comparison on {}: Tab. 3's manual sets, GWO ({} wolves × {} iterations, seed {}, \
+         k ∈ [{}], T ∈ [{}] s, effort weight {}) tuned on {} per criterion, and the IT2 fuzzy \
+         scheduler\n\nCommand: `tuner compare --scenario {} --law {} --seed {} --wolves {} \
+         --iterations {} --k-bounds {} --t-bounds {} --effort-weight {}{}`",
+        nominal.name,
+        config.wolves,
+        config.iterations,
+        config.seed,
+        args.optimiser.k_bounds,
+        args.optimiser.t_bounds,
+        args.optimiser.effort_weight,
+        nominal.name,
+        args.scenario,
+        args.law,
+        config.seed,
+        config.wolves,
+        config.iterations,
+        args.optimiser.k_bounds,
+        args.optimiser.t_bounds,
+        args.optimiser.effort_weight,
+        args.fuzzy_config
+            .as_ref()
+            .map(|p| format!(" --fuzzy-config {}", p.display()))
+            .unwrap_or_default(),
+    );
+    let markdown = comparison.markdown(&header);
+    let md_path = dir.join("compare.md");
+    std::fs::write(&md_path, &markdown)
+        .with_context(|| format!("cannot write {}", md_path.display()))?;
+    let json_path = dir.join("compare.json");
+    let json = serde_json::to_string_pretty(&comparison.to_json())?;
+    std::fs::write(&json_path, json + "\n")
+        .with_context(|| format!("cannot write {}", json_path.display()))?;
+    if !args.no_plots {
+        for variant in &comparison.variants {
+            let runs: Vec<(String, &[shared::TraceRow])> = comparison
+                .contenders
+                .iter()
+                .zip(&variant.runs)
+                .map(|(c, r)| (c.label.clone(), r.trace.as_slice()))
+                .collect();
+            crate::plots::write_overlay_plots(&dir, &runs, &format!("{}_", variant.scenario.name))
+                .with_context(|| format!("cannot write plots into {}", dir.display()))?;
+        }
+    }
+    println!("{markdown}");
+    println!(
+        "GWO tuning took {tuning_s:.1} s, everything {:.1} s; files in {}",
+        started.elapsed().as_secs_f64(),
+        dir.display()
+    );
+    Ok(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_disturbed_variant_of_slalom_is_the_shipped_slalom_disturbed() {
+        let derived = disturbed_variant(&Scenario::resolve("slalom").unwrap());
+        let shipped = Scenario::resolve("slalom-disturbed").unwrap();
+        assert_eq!(derived.name, shipped.name);
+        assert_eq!(derived.reference, shipped.reference);
+        assert_eq!(derived.disturbance, shipped.disturbance);
+        assert_eq!(derived.plant, shipped.plant);
+        assert_eq!(derived.initial, shipped.initial);
+        assert_eq!(
+            (derived.duration_s, derived.dt_s),
+            (shipped.duration_s, shipped.dt_s)
+        );
+    }
+
+    #[test]
+    fn numbers_keep_four_significant_digits() {
+        assert_eq!(fmt_num(0.0), "0");
+        assert_eq!(fmt_num(0.012345), "0.01235");
+        assert_eq!(fmt_num(1.5), "1.500");
+        assert_eq!(fmt_num(455.0), "455.0");
+        assert_eq!(fmt_num(12345.0), "12345");
+        assert_eq!(fmt_num(2.5e-5), "2.500e-5");
+        assert_eq!(fmt_num(3.2e7), "3.200e7");
+    }
+}

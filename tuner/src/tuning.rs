@@ -1,0 +1,394 @@
+//! Offline tuning of the synergetic gains by the grey wolf optimiser (paper sec. 4, DESIGN.md §5).
+//!
+//! A wolf's position is a gain set (k1, k2, T1, T2); its fitness is one offline simulation:
+//!
+//!   J = criterion summed over both channels (eq. 31-34) + W · E,
+//!   E = Σ_i TV(τ_i) / t_f,
+//!
+//! the torque's total variation per second of horizon (N·m/s), summed over both wheels. On the
+//! exact model a smaller T always tracks better, so without an effort term the optimum sits on
+//! the bounds (DESIGN.md §5); the initial torque jump of the law is about e_0·M/(N·T), so E
+//! grows like 1/T while the criteria shrink like T, and W > 0 moves the optimum inside.
+//!
+//! A run that ends `singular` or `diverged` scores [`PENALTY`]·(2 − reached), `reached` the
+//! fraction of the horizon it lasted, plus a tie-break below one period's worth by its criterion
+//! so far: finite, worse than any completed run, and still pointing the wolves towards gains that
+//! last longer. A gain set the law refuses scores 3·[`PENALTY`].
+
+use crate::gwo::{Bounds, GreyWolfOptimiser, GwoConfig, GwoError, Objective};
+use crate::simulation::{simulate_while, Continue, SimulationSetup};
+use controller::LawKind;
+use shared::{Criterion, FieldError, GainSet, Metrics, MetricsAccumulator, Scenario, Status};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The fitness scale of a failed run; completed runs stay far below it unless W·E is huge.
+pub const PENALTY: f64 = 1e9;
+
+/// The search-space bounds of DESIGN.md §5: k ∈ [1, 500], T ∈ [0.002, 0.2] s.
+pub const DEFAULT_K_BOUNDS: [f64; 2] = [1.0, 500.0];
+pub const DEFAULT_T_BOUNDS: [f64; 2] = [0.002, 0.2];
+
+/// What to tune and how to score it.
+#[derive(Debug, Clone)]
+pub struct TuningProblem {
+    pub scenario: Scenario,
+    pub law: LawKind,
+    pub criterion: Criterion,
+    /// W of the effort term (criterion units per N·m/s); 0 tunes on the criterion alone.
+    pub effort_weight: f64,
+    /// `[lower, upper]` of k1 and k2.
+    pub k_bounds: [f64; 2],
+    /// `[lower, upper]` of T1 and T2 (s).
+    pub t_bounds: [f64; 2],
+}
+
+/// One gain set's score, decomposed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Evaluation {
+    /// What the optimiser minimises.
+    pub fitness: f64,
+    /// The criterion summed over both channels (so far, for a run that did not complete).
+    pub criterion: f64,
+    /// E, the torque total variation per second of horizon, summed over both channels.
+    pub effort: f64,
+    pub status: Status,
+    /// Fraction of the horizon simulated.
+    pub reached: f64,
+}
+
+impl TuningProblem {
+    /// Tuning with the design's defaults: bounds of DESIGN.md §5, no effort term.
+    pub fn new(scenario: Scenario, law: LawKind, criterion: Criterion) -> Self {
+        Self {
+            scenario,
+            law,
+            criterion,
+            effort_weight: 0.0,
+            k_bounds: DEFAULT_K_BOUNDS,
+            t_bounds: DEFAULT_T_BOUNDS,
+        }
+    }
+
+    /// Refuses what the optimiser or the law cannot use; fields are `law`, `k_bounds`,
+    /// `t_bounds` and `effort_weight`.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        if !matches!(self.law, LawKind::Sc | LawKind::ScDiscrete) {
+            return Err(FieldError::new(
+                "law",
+                format!(
+                    "is `{}`; GWO tunes the synergetic laws `sc` and `sc-discrete`",
+                    self.law
+                ),
+            ));
+        }
+        for (field, [lo, hi]) in [("k_bounds", self.k_bounds), ("t_bounds", self.t_bounds)] {
+            if !(lo.is_finite() && hi.is_finite()) {
+                return Err(FieldError::new(
+                    field,
+                    format!("[{lo}, {hi}] must be finite"),
+                ));
+            }
+            if lo <= 0.0 {
+                return Err(FieldError::new(
+                    field,
+                    format!("the lower bound {lo} must be > 0 (gains are positive)"),
+                ));
+            }
+            if lo >= hi {
+                return Err(FieldError::new(
+                    field,
+                    format!("the lower bound {lo} must be below the upper bound {hi}"),
+                ));
+            }
+        }
+        // Every gain of the box must be usable by the law: the corner of lower bounds is the
+        // only one that can fail (the law's limits are lower limits).
+        let corner = GainSet::new(
+            self.k_bounds[0],
+            self.k_bounds[0],
+            self.t_bounds[0],
+            self.t_bounds[0],
+        );
+        controller::validate_gains(self.law, &corner, self.scenario.dt_s).map_err(|e| {
+            let field = if e.field.starts_with('k') {
+                "k_bounds"
+            } else {
+                "t_bounds"
+            };
+            FieldError::new(field, format!("its lower bound is refused: {}", e.reason))
+        })?;
+        if !(self.effort_weight.is_finite() && self.effort_weight >= 0.0) {
+            return Err(FieldError::new(
+                "effort_weight",
+                format!("is {}; it must be finite and >= 0", self.effort_weight),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The search box over (k1, k2, T1, T2).
+    pub fn bounds(&self) -> Result<Bounds, GwoError> {
+        let [k_lo, k_hi] = self.k_bounds;
+        let [t_lo, t_hi] = self.t_bounds;
+        Bounds::new(vec![k_lo, k_lo, t_lo, t_lo], vec![k_hi, k_hi, t_hi, t_hi])
+    }
+
+    /// The full score of one gain set.
+    pub fn evaluate(&self, gains: GainSet) -> Evaluation {
+        self.evaluate_below(gains, f64::INFINITY).0
+    }
+
+    /// The score of `gains`, or, once the cost so far reaches `cutoff`, that lower bound (the
+    /// run stopped there); the flag says whether it stopped early.
+    pub fn evaluate_below(&self, gains: GainSet, cutoff: f64) -> (Evaluation, bool) {
+        let setup = SimulationSetup::fixed(self.scenario.clone(), self.law, gains, false);
+        // Only the cost of a completed run is bounded below by its cost so far; a run that
+        // will fail scores ≥ PENALTY, so stopping is safe only for cutoffs below that.
+        let stop_allowed = cutoff < PENALTY;
+        let check_every = if self.effort_weight > 0.0 { 16 } else { 1 };
+        let run = simulate_while(&setup, |m| {
+            if stop_allowed && m.samples() % check_every == 0 && self.cost_so_far(m) >= cutoff {
+                Continue::Stop
+            } else {
+                Continue::Yes
+            }
+        });
+        let Ok(run) = run else {
+            return (
+                Evaluation {
+                    fitness: 3.0 * PENALTY,
+                    criterion: 0.0,
+                    effort: 0.0,
+                    status: Status::Aborted,
+                    reached: 0.0,
+                },
+                false,
+            );
+        };
+        let cycles = self.scenario.cycles().max(1);
+        let reached = run.cycles as f64 / cycles as f64;
+        let criterion = run.metrics.total.get(self.criterion);
+        let effort = self.effort(&run.metrics);
+        let cost = criterion + self.effort_weight * effort;
+        let status = run.outcome.status;
+        let fitness = match status {
+            Status::Completed | Status::Aborted => cost,
+            Status::Singular | Status::Diverged => {
+                // Below half a period's share of the progress term, so progress always ranks
+                // first.
+                let tie = 0.5 * PENALTY / cycles as f64 * cost / (1.0 + cost);
+                PENALTY * (2.0 - reached) + tie
+            }
+        };
+        let evaluation = Evaluation {
+            fitness,
+            criterion,
+            effort,
+            status,
+            reached,
+        };
+        (evaluation, status == Status::Aborted)
+    }
+
+    /// E so far: the torque's total variation divided by the whole horizon, which never
+    /// decreases as the run goes on and equals E at its end.
+    fn effort(&self, m: &Metrics) -> f64 {
+        let span = m.samples as f64 * self.scenario.dt_s;
+        let horizon = self.scenario.cycles().max(1) as f64 * self.scenario.dt_s;
+        let tv = m.torque.total_variation_per_s;
+        (tv[0] + tv[1]) * span / horizon
+    }
+
+    /// A lower bound of a completed run's cost: every integrand of the criteria and of E is
+    /// ≥ 0, so the cost only grows.
+    fn cost_so_far(&self, m: &MetricsAccumulator) -> f64 {
+        let criterion = m.total().get(self.criterion);
+        if self.effort_weight > 0.0 {
+            criterion + self.effort_weight * self.effort(&m.finish())
+        } else {
+            criterion
+        }
+    }
+}
+
+/// [`TuningProblem`] as the optimiser's objective, counting the runs it stopped early.
+struct TuningObjective<'p> {
+    problem: &'p TuningProblem,
+    stopped_early: AtomicUsize,
+}
+
+impl Objective for TuningObjective<'_> {
+    fn evaluate(&self, x: &[f64]) -> f64 {
+        self.evaluate_below(x, f64::INFINITY)
+    }
+
+    fn evaluate_below(&self, x: &[f64], cutoff: f64) -> f64 {
+        let gains = GainSet::new(x[0], x[1], x[2], x[3]);
+        let (evaluation, stopped) = self.problem.evaluate_below(gains, cutoff);
+        if stopped {
+            self.stopped_early.fetch_add(1, Ordering::Relaxed);
+        }
+        evaluation.fitness
+    }
+}
+
+/// Why tuning could not run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TuningError {
+    #[error(transparent)]
+    Problem(#[from] FieldError),
+    #[error(transparent)]
+    Optimiser(#[from] GwoError),
+}
+
+/// A tuned gain set with its score and the optimiser's record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TuningResult {
+    pub gains: GainSet,
+    /// The alpha wolf's score, decomposed (its fitness is the optimiser's best fitness).
+    pub evaluation: Evaluation,
+    /// Best fitness after each iteration.
+    pub convergence: Vec<f64>,
+    pub evaluations: usize,
+    /// Evaluations stopped at the cutoff because they could no longer reach the leaders.
+    pub stopped_early: usize,
+}
+
+/// Runs GWO on `problem`; `progress(iteration, best_fitness)` after each iteration. The result
+/// depends on the seed only, not on `config.threads`.
+pub fn tune(
+    problem: &TuningProblem,
+    config: GwoConfig,
+    progress: impl FnMut(usize, f64),
+) -> Result<TuningResult, TuningError> {
+    problem.validate()?;
+    let optimiser = GreyWolfOptimiser::new(config, problem.bounds()?)?;
+    let objective = TuningObjective {
+        problem,
+        stopped_early: AtomicUsize::new(0),
+    };
+    let result = optimiser.optimise_with_progress(&objective, progress)?;
+    let p = &result.best_position;
+    let gains = GainSet::new(p[0], p[1], p[2], p[3]);
+    Ok(TuningResult {
+        gains,
+        evaluation: problem.evaluate(gains),
+        convergence: result.convergence,
+        evaluations: result.evaluations,
+        stopped_early: objective.stopped_early.into_inner(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gwo::FullEvaluation;
+
+    fn slalom(criterion: Criterion) -> TuningProblem {
+        let mut scenario = Scenario::resolve("slalom").unwrap();
+        scenario.duration_s = 2.0;
+        TuningProblem::new(scenario, LawKind::Sc, criterion)
+    }
+
+    fn config(wolves: usize, iterations: usize, threads: usize) -> GwoConfig {
+        GwoConfig {
+            wolves,
+            iterations,
+            seed: 7,
+            threads,
+        }
+    }
+
+    #[test]
+    fn tuning_improves_on_the_best_initial_wolf_and_reports_its_own_fitness() {
+        let problem = slalom(Criterion::Ise);
+        // One iteration evaluates exactly the initial population.
+        let initial = tune(&problem, config(8, 1, 1), |_, _| {}).unwrap();
+        let tuned = tune(&problem, config(8, 6, 2), |_, _| {}).unwrap();
+        assert_eq!(tuned.convergence[0], initial.evaluation.fitness);
+        assert!(tuned.evaluation.fitness <= initial.evaluation.fitness);
+        assert_eq!(tuned.evaluation.fitness, *tuned.convergence.last().unwrap());
+        assert_eq!(tuned.evaluation.status, Status::Completed);
+        assert_eq!(tuned.evaluations, 48);
+        // ISE = Σ e0² T/2 roughly: small T wins.
+        assert!(
+            tuned.gains.t1 < 0.05 && tuned.gains.t2 < 0.05,
+            "{}",
+            tuned.gains
+        );
+    }
+
+    #[test]
+    fn stopping_early_gives_the_same_gains_as_full_evaluations() {
+        let problem = slalom(Criterion::Itae);
+        let pruned = tune(&problem, config(10, 5, 2), |_, _| {}).unwrap();
+        let bounds = problem.bounds().unwrap();
+        let full_objective = |x: &[f64]| {
+            problem
+                .evaluate(GainSet::new(x[0], x[1], x[2], x[3]))
+                .fitness
+        };
+        let full = GreyWolfOptimiser::new(config(10, 5, 2), bounds)
+            .unwrap()
+            .optimise(&FullEvaluation(&full_objective))
+            .unwrap();
+        assert_eq!(pruned.gains.to_array().to_vec(), full.best_position);
+        assert_eq!(pruned.convergence, full.convergence);
+        assert!(pruned.stopped_early > 0);
+    }
+
+    #[test]
+    fn effort_weight_moves_the_optimum_off_the_lower_t_bound() {
+        let mut problem = slalom(Criterion::Ise);
+        let free = tune(&problem, config(10, 8, 2), |_, _| {}).unwrap();
+        problem.effort_weight = 1e-3;
+        let weighted = tune(&problem, config(10, 8, 2), |_, _| {}).unwrap();
+        assert!(
+            weighted.gains.t1 > 2.0 * free.gains.t1,
+            "free {} vs weighted {}",
+            free.gains,
+            weighted.gains
+        );
+        assert!(weighted.evaluation.effort < free.evaluation.effort);
+    }
+
+    #[test]
+    fn failed_runs_rank_by_how_far_they_got() {
+        let mut scenario = Scenario::resolve("paper").unwrap();
+        scenario.duration_s = 2.0;
+        let problem = TuningProblem::new(scenario, LawKind::Sc, Criterion::Iae);
+        // Every gain set reaches the singularity near 1.55 s; slow gains lag and get further.
+        let fast = problem.evaluate(GainSet::PAPER_DEFAULT);
+        let slow = problem.evaluate(GainSet::new(10.0, 10.0, 0.2, 0.2));
+        for e in [fast, slow] {
+            assert_eq!(e.status, Status::Singular);
+            assert!(e.fitness.is_finite() && e.fitness > PENALTY, "{e:?}");
+        }
+        assert!(slow.reached > fast.reached, "{slow:?} vs {fast:?}");
+        assert!(slow.fitness < fast.fitness, "{slow:?} vs {fast:?}");
+        let completed = slalom(Criterion::Iae).evaluate(GainSet::PAPER_DEFAULT);
+        assert!(completed.fitness < PENALTY);
+    }
+
+    #[test]
+    fn bad_problems_name_the_field() {
+        type Breakage = fn(&mut TuningProblem);
+        let cases: [(Breakage, &str); 6] = [
+            (|p| p.k_bounds = [5.0, 5.0], "k_bounds"),
+            (|p| p.k_bounds = [f64::NAN, 5.0], "k_bounds"),
+            (|p| p.t_bounds = [0.0, 0.1], "t_bounds"),
+            (|p| p.t_bounds = [0.0002, 0.1], "t_bounds"),
+            (|p| p.effort_weight = -1.0, "effort_weight"),
+            (|p| p.law = LawKind::Smc, "law"),
+        ];
+        for (break_it, field) in cases {
+            let mut p = slalom(Criterion::Ise);
+            break_it(&mut p);
+            assert_eq!(p.validate().unwrap_err().field, field);
+        }
+        let mut p = slalom(Criterion::Ise);
+        p.law = LawKind::ScDiscrete;
+        p.t_bounds = [0.0002, 0.1];
+        assert!(p.validate().is_ok(), "sc-discrete is stable below h/2");
+    }
+}
