@@ -369,10 +369,11 @@ pub fn integrate_zoh(
     let c = ModelConstants::new(p);
     let hs = h / RK4_SUBSTEPS as f64;
     let mut s = *start;
+    // One libm call per angle and period; the stages take theirs from the nearby angles.
+    let theta = Angle::new(s.q[2]);
+    let psi = Angle::new(s.q[3]);
     for j in 0..RK4_SUBSTEPS {
         let t = t0 + j as f64 * hs;
-        let theta = Angle::new(s.q[2]);
-        let psi = Angle::new(s.q[3]);
         let f = |state: &RobotState, d: [f64; 2]| derivative_near(&c, &theta, &psi, state, tau, d);
         let d_mid = disturbance(t + 0.5 * hs);
         let k1 = f(&s, disturbance(t));

@@ -60,6 +60,8 @@ pub struct RealtimeGranted {
 pub struct Timing {
     pub tick_lateness_us: Percentiles,
     pub latency_us: Percentiles,
+    /// Of that latency, the part before the controller has the state in hand (its wake-up).
+    pub controller_wake_us: Percentiles,
     pub controller_compute_us: Percentiles,
     pub deadline_misses: u64,
     pub failsafe_cycles: u64,

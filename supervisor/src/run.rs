@@ -101,8 +101,6 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
     .with_context(|| format!("cannot write {}", scenario_path.display()))?;
 
     let node = ipc::create_node(&run_id, Role::Supervisor)?;
-    let ports = SupervisorPorts::open(&node, &run_id)?;
-    ports.announce_ready()?;
     let granted = if args.rt {
         shared::realtime::request_realtime(40, Some(0))
     } else {
@@ -172,6 +170,23 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
         &sibling_binary("controller")?,
         &controller_args,
     )?;
+    // The controller's ports first: iceoryx2 notifies listeners in the order they connected,
+    // so the plant's every state wakes the controller before the supervisor.
+    ipc::await_ports(
+        &node,
+        &run_id,
+        ipc::role_ports(Role::Controller),
+        ipc::DEFAULT_HANDSHAKE_TIMEOUT,
+    )
+    .map_err(|e| {
+        let status = controller
+            .poll()
+            .map(|s| format!(" (controller: {s})"))
+            .unwrap_or_default();
+        anyhow::anyhow!("the controller did not open its ports: {e}{status}")
+    })?;
+    let ports = SupervisorPorts::open(&node, &run_id)?;
+    ports.announce_ready()?;
     let mut plant = ChildProcess::spawn("plant", &sibling_binary("plant")?, &plant_args)?;
     let info = RunInfo {
         run_id: run_id.to_string(),
@@ -399,6 +414,7 @@ struct Collector {
     controller_stopped: Option<EventSample>,
     lateness: LatencyHistogram,
     latency: LatencyHistogram,
+    wake: LatencyHistogram,
     compute: LatencyHistogram,
     failsafe_cycles: u64,
     gain_sets: Vec<GainSetUse>,
@@ -431,6 +447,7 @@ impl Collector {
             controller_stopped: None,
             lateness: LatencyHistogram::default(),
             latency: LatencyHistogram::default(),
+            wake: LatencyHistogram::default(),
             compute: LatencyHistogram::default(),
             failsafe_cycles: 0,
             gain_sets: vec![GainSetUse {
@@ -515,6 +532,8 @@ impl Collector {
         self.record(Record::Torque(t));
         self.latency
             .record(t.publish_ns as i64 - t.state_publish_ns as i64);
+        self.wake
+            .record(t.receive_ns as i64 - t.state_publish_ns as i64);
         self.compute.record(t.compute_ns as i64);
         self.torques.push(t);
     }
@@ -647,6 +666,7 @@ impl Collector {
         Timing {
             tick_lateness_us: self.lateness.percentiles_us(),
             latency_us: self.latency.percentiles_us(),
+            controller_wake_us: self.wake.percentiles_us(),
             controller_compute_us: self.compute.percentiles_us(),
             deadline_misses: self
                 .final_state
@@ -711,6 +731,7 @@ fn print_timing(report: &Report) {
     for (name, p) in [
         ("plant wake lateness", &t.tick_lateness_us),
         ("state→torque latency", &t.latency_us),
+        ("  of which: wake-up", &t.controller_wake_us),
         ("controller compute", &t.controller_compute_us),
     ] {
         println!(

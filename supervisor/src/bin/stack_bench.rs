@@ -45,10 +45,13 @@ fn run_json(program: &str, args: &[String]) -> Result<Value> {
     serde_json::from_slice(&out.stdout).with_context(|| format!("{program} printed no JSON"))
 }
 
-fn stack(seconds: f64, mcap: bool) -> Result<Value> {
+/// One realtime run of the stack; `fixed` gains unless `fuzzy` (the supervisor then wakes per
+/// state to schedule the gains, which is not part of the raw ping-pong it is compared with).
+fn stack(seconds: f64, mcap: bool, fuzzy: bool) -> Result<Value> {
     let dir = tempdir()?;
     let mut args = vec![
         "run".to_string(),
+        if fuzzy { "--fuzzy" } else { "--fixed" }.into(),
         "--scenario".into(),
         "slalom-disturbed".into(),
         "--duration".into(),
@@ -109,8 +112,9 @@ fn main() -> Result<()> {
                 iterations.clone(),
             ],
         )?;
-        let with_mcap = stack(args.seconds, true)?;
-        let without_mcap = stack(args.seconds, false)?;
+        let with_mcap = stack(args.seconds, true, false)?;
+        let without_mcap = stack(args.seconds, false, false)?;
+        let fuzzy = stack(args.seconds, true, true)?;
         let row = serde_json::json!({
             "round": round,
             "pingpong_latency_p50_us": get(&ping, &["latency_us", "p50"]),
@@ -119,6 +123,7 @@ fn main() -> Result<()> {
             "timer_lateness_p99_us": get(&timer, &["wake_lateness_us", "p99"]),
             "plant_lateness_p99_us": get(&with_mcap, &["tick_lateness_us", "p99"]),
             "plant_deadline_misses": get(&with_mcap, &["deadline_misses"]),
+            "stack_fuzzy_latency_p50_us": get(&fuzzy, &["latency_us", "p50"]),
         });
         eprintln!("round {round}: {row}");
         rows.push(row);
@@ -139,31 +144,39 @@ fn main() -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&summary)?);
         return Ok(());
     }
-    println!("| round | pingpong p50 µs | stack p50 µs | stack w/o MCAP p50 µs | timer p99 µs | plant p99 µs |");
-    println!("|---|---|---|---|---|---|");
+    println!("| round | pingpong p50 µs | stack p50 µs | stack w/o MCAP p50 µs | stack fuzzy p50 µs | timer p99 µs | plant p99 µs |");
+    println!("|---|---|---|---|---|---|---|");
     for r in &rows {
+        let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
         println!(
-            "| {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
+            "| {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |",
             r["round"],
-            r["pingpong_latency_p50_us"],
-            r["stack_latency_p50_us"],
-            r["stack_no_mcap_latency_p50_us"],
-            r["timer_lateness_p99_us"],
-            r["plant_lateness_p99_us"]
+            f("pingpong_latency_p50_us"),
+            f("stack_latency_p50_us"),
+            f("stack_no_mcap_latency_p50_us"),
+            f("stack_fuzzy_latency_p50_us"),
+            f("timer_lateness_p99_us"),
+            f("plant_lateness_p99_us")
         );
     }
     println!();
     println!(
         "median ratio, stack / pingpong latency p50: {:.2}",
         summary["latency_ratio_stack_over_pingpong"]
+            .as_f64()
+            .unwrap_or(f64::NAN)
     );
     println!(
         "median ratio, plant / timer wake lateness p99: {:.2}",
         summary["lateness_ratio_plant_over_timer_p99"]
+            .as_f64()
+            .unwrap_or(f64::NAN)
     );
     println!(
         "median ratio, with / without MCAP latency p50: {:.3}",
         summary["latency_ratio_mcap_over_no_mcap"]
+            .as_f64()
+            .unwrap_or(f64::NAN)
     );
     Ok(())
 }
