@@ -177,3 +177,70 @@ impl Plant {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn slalom() -> Scenario {
+        Scenario::resolve("slalom").unwrap()
+    }
+
+    #[test]
+    fn torque_limit_saturates_each_channel() {
+        let mut s = slalom();
+        s.plant.torque_limit = [10.0, 0.0];
+        let plant = Plant::new(&s);
+        assert_eq!(plant.saturate([25.0, -300.0]), [10.0, -300.0]);
+        assert_eq!(plant.saturate([-25.0, 1.0]), [-10.0, 1.0]);
+    }
+
+    #[test]
+    fn steering_limit_is_a_hard_stop() {
+        let mut s = slalom();
+        s.plant.steering_limit = 0.3;
+        let mut plant = Plant::new(&s);
+        // Push the steering wheel outwards for a second: ψ stops at the limit, ψ̇ at zero.
+        for _ in 0..1000 {
+            plant.step([0.0, 1.0]).unwrap();
+        }
+        assert!(
+            (plant.state().q[3] - 0.3).abs() < 1e-12,
+            "{}",
+            plant.state().q[3]
+        );
+        assert_eq!(plant.state().v[1], 0.0);
+    }
+
+    #[test]
+    fn non_finite_torque_never_reaches_the_state() {
+        let mut plant = Plant::new(&slalom());
+        let before = plant.state();
+        assert!(matches!(
+            plant.step([f64::NAN, 0.0]),
+            Err(PlantStop::Diverged { .. })
+        ));
+        assert_eq!(plant.state(), before);
+        assert_eq!(plant.step_index(), 0);
+    }
+
+    #[test]
+    fn safe_torque_brings_the_robot_to_rest() {
+        let mut plant = Plant::new(&slalom());
+        for _ in 0..500 {
+            plant.step([300.0, 0.5]).unwrap();
+        }
+        let v0 = plant.state().v;
+        assert!(v0[0] > 1.0);
+        // Five seconds are ten brake time constants.
+        for _ in 0..5000 {
+            let tau = safe_torque(plant.parameters(), &plant.state());
+            plant.step(tau).unwrap();
+        }
+        let v = plant.state().v;
+        assert!(
+            v[0].abs() < 1e-4 * v0[0].abs() && v[1].abs() < 1e-4 * v0[1].abs().max(1e-3),
+            "{v:?} from {v0:?}"
+        );
+    }
+}

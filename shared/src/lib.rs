@@ -6,6 +6,7 @@ pub mod alloc_counter;
 pub mod config;
 pub mod gains;
 pub mod ipc;
+pub mod logging;
 pub mod metrics;
 pub mod realtime;
 pub mod report;

@@ -532,3 +532,70 @@ fn bad_input_is_refused_before_anything_starts() {
     assert!(err.contains("t1") && err.contains("sc-discrete"), "{err}");
     assert!(!dir.join("run.mcap").exists(), "nothing started");
 }
+
+#[test]
+fn a_stopped_controller_puts_the_plant_in_fail_safe_and_control_resumes() {
+    let (_tmp, dir) = out_dir("failsafe");
+    let mut sup = spawn(
+        "supervisor",
+        &[
+            "run",
+            "--fixed",
+            "--scenario",
+            "slalom",
+            "--duration",
+            "3",
+            "--no-plots",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    wait_for_file(&dir.join("run.json"), Duration::from_secs(20));
+    std::thread::sleep(Duration::from_millis(1200));
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
+    let controller = info["controller_pid"].as_u64().unwrap() as i32;
+    // SAFETY: a pid of our own stack.
+    unsafe { libc::kill(controller, libc::SIGSTOP) };
+    std::thread::sleep(Duration::from_millis(100));
+    // SAFETY: as above.
+    unsafe { libc::kill(controller, libc::SIGCONT) };
+    assert!(wait_with_timeout(&mut sup, Duration::from_secs(30)).success());
+
+    let r = report(&dir);
+    assert_eq!(r["outcome"]["status"], "completed");
+    assert!(r["timing"]["failsafe_cycles"].as_u64().unwrap() > 10, "{r}");
+    let messages = mcap_messages(&dir.join("run.mcap"));
+    let kinds: Vec<&str> = messages["/events"]
+        .iter()
+        .map(|e| e["kind"].as_str().unwrap())
+        .collect();
+    let entered = kinds
+        .iter()
+        .position(|k| *k == "FailSafeEntered")
+        .expect("fail-safe entered");
+    assert!(kinds[entered..].contains(&"FailSafeExited"), "{kinds:?}");
+    // Within 3 on-time cycles of the last answered state, the plant brakes on its own.
+    let torques = &messages["/torque"];
+    let states = &messages["/state"];
+    let first_failsafe = states.iter().position(|s| s["failsafe"] == 1).unwrap();
+    let failsafe_seq = states[first_failsafe]["seq"].as_u64().unwrap();
+    let last_answered = torques
+        .iter()
+        .map(|t| t["state_seq"].as_u64().unwrap())
+        .filter(|&s| s < failsafe_seq)
+        .max()
+        .unwrap();
+    assert!(
+        failsafe_seq - last_answered <= 4,
+        "fail-safe {} states after the last torque",
+        failsafe_seq - last_answered
+    );
+    // Control resumed: the run ends tracking again.
+    let last = states
+        .iter()
+        .rev()
+        .find(|s| s["failsafe"] == 0 && s["flags"] == 0)
+        .unwrap();
+    assert!((last["v"].as_f64().unwrap() - 1.0).abs() < 0.02, "{last}");
+}
