@@ -19,11 +19,19 @@ pub enum Command {
     Run(crate::run::SupervisorRunArgs),
     /// Hand a gain set to a running stack (bumpless by default).
     Gains(crate::handover::GainsArgs),
+    /// The plant process (what `run` starts; the `plant` binary does the same).
+    #[command(hide = true)]
+    Plant(plant::process::PlantArgs),
+    /// The controller process (what `run` starts; the `controller` binary does the same).
+    #[command(hide = true)]
+    Controller(controller::process::ControllerArgs),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {
         Command::Run(args) => crate::run::run(&args),
         Command::Gains(args) => crate::handover::run(&args),
+        Command::Plant(args) => plant::process::run(&args),
+        Command::Controller(args) => controller::process::run(&args),
     }
 }

@@ -6,6 +6,14 @@ use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
+/// The command that runs one of the stack's processes: the running supervisor itself with the
+/// hidden subcommand `role`, so `cargo run -p supervisor` needs nothing else built and the
+/// three processes always come from the same build.
+pub fn process_command(role: &str) -> anyhow::Result<(PathBuf, String)> {
+    let exe = std::env::current_exe().context("cannot locate the supervisor's own executable")?;
+    Ok((exe, role.to_string()))
+}
+
 /// The binary `name` next to the running supervisor (cargo puts all of a workspace's binaries
 /// in one folder), or on PATH.
 pub fn sibling_binary(name: &str) -> anyhow::Result<PathBuf> {
@@ -40,6 +48,8 @@ impl ChildProcess {
     pub fn spawn(name: &'static str, program: &PathBuf, args: &[String]) -> anyhow::Result<Self> {
         let mut command = Command::new(program);
         command.args(args).stdin(Stdio::null());
+        // The children's processes show their role in `ps`.
+        command.arg0(name);
         // SAFETY: prctl is async-signal-safe; nothing else runs between fork and exec.
         unsafe {
             command.pre_exec(|| {

@@ -1,5 +1,11 @@
 use clap::Parser;
 
+// The supervisor also runs as the plant and the controller (`run` starts itself with the hidden
+// `plant`/`controller` subcommands), so their loops' allocations are counted here too.
+#[global_allocator]
+static ALLOCATOR: shared::alloc_counter::CountingAllocator =
+    shared::alloc_counter::CountingAllocator;
+
 fn main() {
     shared::logging::init();
     let cli = supervisor::cli::Cli::parse();

@@ -5,7 +5,7 @@
 //! supervisor only listens (and, with the fuzzy scheduler, sends gain sets), and its recording
 //! goes through a lock-free queue to a writer thread.
 
-use crate::launch::{sibling_binary, ChildProcess};
+use crate::launch::{process_command, ChildProcess};
 use crate::recorder::{Record, Recorder, RecorderOptions, TimingRecord};
 use crate::timing::LatencyHistogram;
 use anyhow::Context;
@@ -132,7 +132,9 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
 
     let scenario_arg = scenario_path.display().to_string();
     let g = resolved.gains;
+    let (program, controller_role) = process_command("controller")?;
     let mut controller_args = vec![
+        controller_role,
         "--run-id".into(),
         run_id.to_string(),
         "--scenario".into(),
@@ -142,7 +144,9 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
         "--gains".into(),
         format!("{},{},{},{}", g.k1, g.k2, g.t1, g.t2),
     ];
+    let (_, plant_role) = process_command("plant")?;
     let mut plant_args = vec![
+        plant_role,
         "--run-id".into(),
         run_id.to_string(),
         "--scenario".into(),
@@ -165,11 +169,7 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
         controller_args.extend(["--rt".into(), "--cpu".into(), cpu.clone()]);
         plant_args.extend(["--rt".into(), "--cpu".into(), cpu]);
     }
-    let mut controller = ChildProcess::spawn(
-        "controller",
-        &sibling_binary("controller")?,
-        &controller_args,
-    )?;
+    let mut controller = ChildProcess::spawn("controller", &program, &controller_args)?;
     // The controller's ports first: iceoryx2 notifies listeners in the order they connected,
     // so the plant's every state wakes the controller before the supervisor.
     ipc::await_ports(
@@ -187,7 +187,7 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
     })?;
     let ports = SupervisorPorts::open(&node, &run_id)?;
     ports.announce_ready()?;
-    let mut plant = ChildProcess::spawn("plant", &sibling_binary("plant")?, &plant_args)?;
+    let mut plant = ChildProcess::spawn("plant", &program, &plant_args)?;
     let info = RunInfo {
         run_id: run_id.to_string(),
         supervisor_pid: std::process::id(),

@@ -16,7 +16,7 @@ pub fn bin(name: &str) -> PathBuf {
     let path = profile_dir.join(name);
     assert!(
         path.exists(),
-        "{} is missing: run the tests with `cargo test --workspace` so every binary is built",
+        "{} is missing: build the binaries first (`cargo build --release --workspace --bins`)",
         path.display()
     );
     path
