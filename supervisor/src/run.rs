@@ -77,6 +77,10 @@ pub fn read_run_info(dir: &Path) -> anyhow::Result<RunInfo> {
 /// host's stalls (80-175 ms).
 const PLANT_SILENCE_LIMIT: Duration = Duration::from_secs(2);
 
+/// How long the controller may stay silent while states flow before the supervisor calls it
+/// hung: above the host's stalls, far below what a user would wait.
+const CONTROLLER_SILENCE_LIMIT: Duration = Duration::from_millis(500);
+
 /// How often the supervisor drains the sample queues when it does not wake per state.
 const BATCH_PERIOD: Duration = Duration::from_millis(5);
 
@@ -101,6 +105,11 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
     .with_context(|| format!("cannot write {}", scenario_path.display()))?;
 
     let node = ipc::create_node(&run_id, Role::Supervisor)?;
+    // Plant and controller share the last CPU, the supervisor takes the first; counted before
+    // the supervisor pins itself, which narrows what available_parallelism reports.
+    let child_cpu = std::thread::available_parallelism()
+        .map(|n| n.get() - 1)
+        .unwrap_or(0);
     let granted = if args.rt {
         shared::realtime::request_realtime(40, Some(0))
     } else {
@@ -162,10 +171,7 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
         controller_args.push("--await-scheduled-gains".into());
     }
     if args.rt {
-        let cpu = std::thread::available_parallelism()
-            .map(|n| n.get() - 1)
-            .unwrap_or(0)
-            .to_string();
+        let cpu = child_cpu.to_string();
         controller_args.extend(["--rt".into(), "--cpu".into(), cpu.clone()]);
         plant_args.extend(["--rt".into(), "--cpu".into(), cpu]);
     }
@@ -334,6 +340,7 @@ fn watch(
         .attach_notification(&ports.gains_in)
         .map_err(ipc::iox("attach gains"))?;
     let mut controller_reported = false;
+    let mut controller_hang_reported = false;
     loop {
         let mut failure = None;
         let turn = ipc::wait_turn(&ws, node, BATCH_PERIOD, |_| {
@@ -369,6 +376,17 @@ fn watch(
                 controller_reported = true;
                 collector.note(format_args!("the controller exited before the end of the run ({status}); the plant's fail-safe takes over"));
             }
+        }
+        // States arrive but no torque: the controller hangs (the plant brakes meanwhile).
+        let controller_silent = collector.last_torque_at.elapsed() > CONTROLLER_SILENCE_LIMIT
+            && collector.last_state_at.elapsed() < Duration::from_millis(50);
+        if controller_silent && !controller_hang_reported {
+            controller_hang_reported = true;
+            collector.note(format_args!(
+                "the controller sent no torque for {CONTROLLER_SILENCE_LIMIT:?} while the plant runs: hung (the plant's fail-safe brakes)"
+            ));
+        } else if !controller_silent {
+            controller_hang_reported = false;
         }
         if collector.last_state_at.elapsed() > PLANT_SILENCE_LIMIT {
             return Ok(WatchEnd::PlantHung);
@@ -419,6 +437,9 @@ struct Collector {
     failsafe_cycles: u64,
     gain_sets: Vec<GainSetUse>,
     last_state_at: Instant,
+    last_torque_at: Instant,
+    /// What the children report of their real-time settings (their Started events).
+    children_realtime: Vec<String>,
     last_timing_step: u64,
     timing_seq: u64,
     progress: ProgressBar,
@@ -457,6 +478,8 @@ impl Collector {
                 source: resolved.gain_source.clone(),
             }],
             last_state_at: Instant::now(),
+            last_torque_at: Instant::now(),
+            children_realtime: Vec::new(),
             last_timing_step: 0,
             timing_seq: 0,
             progress,
@@ -530,6 +553,7 @@ impl Collector {
 
     fn on_torque(&mut self, t: TorqueSample) {
         self.record(Record::Torque(t));
+        self.last_torque_at = Instant::now();
         self.latency
             .record(t.publish_ns as i64 - t.state_publish_ns as i64);
         self.wake
@@ -541,6 +565,7 @@ impl Collector {
     fn on_event(&mut self, e: EventSample) {
         self.record(Record::Event(e));
         match e.kind() {
+            Ok(EventKind::Started) => self.children_realtime.push(e.text().to_string()),
             Ok(EventKind::Stopped) if e.code == Role::Plant as i32 => self.plant_stopped = Some(e),
             Ok(EventKind::Stopped) if e.code == Role::Controller as i32 => {
                 self.controller_stopped = Some(e)
@@ -660,7 +685,10 @@ impl Collector {
         (rows, metrics.finish())
     }
 
-    fn timing(&self, realtime: RealtimeGranted) -> Timing {
+    fn timing(&self, mut realtime: RealtimeGranted) -> Timing {
+        realtime
+            .notes
+            .extend(self.children_realtime.iter().cloned());
         let allocations = |e: &Option<EventSample>| e.map(|e| e.values[0] as u64);
         let sent = |e: &Option<EventSample>| e.map(|e| e.values[1] as u64);
         Timing {
