@@ -9,10 +9,46 @@ fn trace_text(dir: &std::path::Path) -> String {
     std::fs::read_to_string(dir.join("trace.csv")).expect("trace.csv written")
 }
 
+/// Runs `tuner sim` and a lockstep `supervisor run` with the same arguments; returns both folders.
+fn offline_and_lockstep(
+    name: &str,
+    tuner_args: &[&str],
+    supervisor_args: &[&str],
+    common: &[&str],
+) -> (
+    [tempfile::TempDir; 2],
+    std::path::PathBuf,
+    std::path::PathBuf,
+) {
+    let (tmp, offline) = out_dir(&format!("{name}-offline"));
+    let (tmp2, stack) = out_dir(&format!("{name}-lockstep"));
+    let out = run(
+        "tuner",
+        &[
+            &["sim", "--out", offline.to_str().unwrap()],
+            tuner_args,
+            common,
+        ]
+        .concat(),
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    let lockstep = [
+        "run",
+        "--mode",
+        "lockstep",
+        "--out",
+        stack.to_str().unwrap(),
+    ];
+    let out = run(
+        "supervisor",
+        &[&lockstep[..], supervisor_args, common].concat(),
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    ([tmp, tmp2], offline, stack)
+}
+
 #[test]
 fn lockstep_trace_equals_the_offline_simulation_exactly() {
-    let (_tmp, offline) = out_dir("offline");
-    let (_tmp2, stack) = out_dir("lockstep");
     let common_args = [
         "--scenario",
         "slalom",
@@ -24,32 +60,7 @@ fn lockstep_trace_equals_the_offline_simulation_exactly() {
         "455,497,0.004,0.003",
         "--no-plots",
     ];
-    let out = run(
-        "tuner",
-        &[
-            &["sim", "--out", offline.to_str().unwrap()],
-            &common_args[..],
-        ]
-        .concat(),
-    );
-    assert!(out.status.success(), "{}", text(&out));
-    let out = run(
-        "supervisor",
-        &[
-            &[
-                "run",
-                "--fixed",
-                "--mode",
-                "lockstep",
-                "--out",
-                stack.to_str().unwrap(),
-            ],
-            &common_args[..],
-        ]
-        .concat(),
-    );
-    assert!(out.status.success(), "{}", text(&out));
-
+    let (_dirs, offline, stack) = offline_and_lockstep("fixed", &[], &["--fixed"], &common_args);
     let a = trace_text(&offline);
     let b = trace_text(&stack);
     assert_eq!(a.lines().count(), 2001, "header + 2000 periods");
@@ -72,8 +83,6 @@ fn lockstep_trace_equals_the_offline_simulation_exactly() {
 
 #[test]
 fn lockstep_with_the_fuzzy_scheduler_equals_the_offline_fuzzy_run() {
-    let (_tmp, offline) = out_dir("fuzzy-offline");
-    let (_tmp2, stack) = out_dir("fuzzy-lockstep");
     let common_args = [
         "--scenario",
         "slalom-disturbed",
@@ -81,31 +90,8 @@ fn lockstep_with_the_fuzzy_scheduler_equals_the_offline_fuzzy_run() {
         "1.5",
         "--no-plots",
     ];
-    let out = run(
-        "tuner",
-        &[
-            &["sim", "--fuzzy", "--out", offline.to_str().unwrap()],
-            &common_args[..],
-        ]
-        .concat(),
-    );
-    assert!(out.status.success(), "{}", text(&out));
     // The fuzzy scheduler is the supervisor's default.
-    let out = run(
-        "supervisor",
-        &[
-            &[
-                "run",
-                "--mode",
-                "lockstep",
-                "--out",
-                stack.to_str().unwrap(),
-            ],
-            &common_args[..],
-        ]
-        .concat(),
-    );
-    assert!(out.status.success(), "{}", text(&out));
+    let (_dirs, offline, stack) = offline_and_lockstep("fuzzy", &["--fuzzy"], &[], &common_args);
     let (a, b) = (trace_text(&offline), trace_text(&stack));
     assert!(
         a == b,
