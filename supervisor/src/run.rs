@@ -13,7 +13,9 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use plant::process::Mode;
 use shared::ipc::{self, CallbackProgression, Role, RunId, SupervisorPorts, Turn};
-use shared::report::{GainSetUse, LoopAllocations, RealtimeGranted, SampleCounts, Timing};
+use shared::report::{
+    FaultRecord, GainSetUse, LoopAllocations, RealtimeGranted, SampleCounts, Timing,
+};
 use shared::wire::{EventKind, EventSample, GainSample, GainSource, StateSample, TorqueSample};
 use shared::{Outcome, Report, Status, TraceRow};
 use std::collections::BTreeMap;
@@ -52,6 +54,12 @@ pub struct SupervisorRunArgs {
     /// Do not record run.mcap (to measure what recording costs).
     #[arg(long)]
     pub no_mcap: bool,
+    /// How often a controller that dies mid-run is restarted.
+    #[arg(long, default_value_t = 3)]
+    pub max_restarts: u32,
+    /// Wait before the first restart (ms); doubled for each further one.
+    #[arg(long, default_value_t = 20)]
+    pub restart_backoff_ms: u64,
 }
 
 /// What `run.json` in the run folder says, so `supervisor gains --run DIR` finds the stack.
@@ -214,6 +222,14 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
         dir.display()
     );
 
+    let restart = RestartPolicy {
+        program: program.clone(),
+        args: controller_args.clone(),
+        max_restarts: args.max_restarts,
+        backoff: Duration::from_millis(args.restart_backoff_ms),
+        info_path: dir.join("run.json"),
+        info: info.clone(),
+    };
     let mut collector = Collector::new(&resolved, recorder, schedule.clone());
     let end = watch(
         &node,
@@ -222,6 +238,7 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
         &mut plant,
         &mut controller,
         fuzzy,
+        &restart,
     )?;
     collector.progress.finish_and_clear();
 
@@ -276,7 +293,7 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
         metrics,
         timing: Some(timing),
         samples: Some(samples),
-        faults: Vec::new(),
+        faults: collector.faults.clone(),
         gain_sets: collector.gain_sets.clone(),
     };
     let files = write_run(
@@ -304,6 +321,19 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
     Ok(report.outcome.status.exit_code())
 }
 
+/// How the supervisor restarts a controller that died mid-run.
+#[derive(Debug, Clone)]
+pub struct RestartPolicy {
+    pub program: PathBuf,
+    pub args: Vec<String>,
+    pub max_restarts: u32,
+    /// Wait before the first restart; doubled for each further one.
+    pub backoff: Duration,
+    /// run.json, rewritten with the new controller's pid.
+    pub info_path: PathBuf,
+    pub info: RunInfo,
+}
+
 /// Why the watch loop ended.
 #[derive(Debug)]
 enum WatchEnd {
@@ -320,6 +350,7 @@ fn watch(
     plant: &mut ChildProcess,
     controller: &mut ChildProcess,
     wake_per_state: bool,
+    restart: &RestartPolicy,
 ) -> anyhow::Result<WatchEnd> {
     let ws = ipc::waitset()?;
     // The supervisor is off the critical path: unless it must answer every state (the fuzzy
@@ -339,8 +370,11 @@ fn watch(
     let _gains_guard = ws
         .attach_notification(&ports.gains_in)
         .map_err(ipc::iox("attach gains"))?;
-    let mut controller_reported = false;
     let mut controller_hang_reported = false;
+    let mut restarts = 0u32;
+    let mut controller_gone = false;
+    // When the controller died, and when to start the next one (backoff).
+    let mut pending_restart: Option<(Instant, Instant)> = None;
     loop {
         let mut failure = None;
         let turn = ipc::wait_turn(&ws, node, BATCH_PERIOD, |_| {
@@ -371,10 +405,43 @@ fn watch(
                 "the plant exited without a final sample ({status})"
             )));
         }
-        if !controller_reported {
+        if pending_restart.is_none() && !controller_gone {
             if let Some(status) = controller.poll() {
-                controller_reported = true;
-                collector.note(format_args!("the controller exited before the end of the run ({status}); the plant's fail-safe takes over"));
+                let detected = Instant::now();
+                let silent_ms = detected
+                    .duration_since(collector.last_torque_at)
+                    .as_secs_f64()
+                    * 1e3;
+                collector.open_fault("controller-exit", silent_ms, detected);
+                if restarts < restart.max_restarts {
+                    let backoff = restart.backoff * 2u32.pow(restarts);
+                    collector.note(format_args!(
+                        "the controller exited ({status}); the plant's fail-safe brakes; restarting it in {backoff:?} ({} of {})",
+                        restarts + 1,
+                        restart.max_restarts
+                    ));
+                    pending_restart = Some((detected, detected + backoff));
+                } else {
+                    collector.note(format_args!("the controller exited ({status}); no restarts left, the plant's fail-safe brakes to the end"));
+                    controller_gone = true;
+                }
+            }
+        }
+        if let Some((_, at)) = pending_restart {
+            if Instant::now() >= at {
+                pending_restart = None;
+                restarts += 1;
+                *controller = ChildProcess::spawn("controller", &restart.program, &restart.args)?;
+                collector.note(format_args!(
+                    "controller restarted (pid {})",
+                    controller.pid()
+                ));
+                let mut info = restart.info.clone();
+                info.controller_pid = controller.pid();
+                std::fs::write(
+                    &restart.info_path,
+                    serde_json::to_string_pretty(&info)? + "\n",
+                )?;
             }
         }
         // States arrive but no torque: the controller hangs (the plant brakes meanwhile).
@@ -440,6 +507,9 @@ struct Collector {
     last_torque_at: Instant,
     /// What the children report of their real-time settings (their Started events).
     children_realtime: Vec<String>,
+    faults: Vec<FaultRecord>,
+    /// The fault awaiting recovery: its index and the last sign of life before it.
+    open_fault: Option<(usize, Instant)>,
     last_timing_step: u64,
     timing_seq: u64,
     progress: ProgressBar,
@@ -480,6 +550,8 @@ impl Collector {
             last_state_at: Instant::now(),
             last_torque_at: Instant::now(),
             children_realtime: Vec::new(),
+            faults: Vec::new(),
+            open_fault: None,
             last_timing_step: 0,
             timing_seq: 0,
             progress,
@@ -553,7 +625,12 @@ impl Collector {
 
     fn on_torque(&mut self, t: TorqueSample) {
         self.record(Record::Torque(t));
-        self.last_torque_at = Instant::now();
+        let now = Instant::now();
+        if let Some((i, since)) = self.open_fault.take() {
+            // The first torque after a fault: control is back.
+            self.faults[i].recovered_after_ms = Some(now.duration_since(since).as_secs_f64() * 1e3);
+        }
+        self.last_torque_at = now;
         self.latency
             .record(t.publish_ns as i64 - t.state_publish_ns as i64);
         self.wake
@@ -594,6 +671,18 @@ impl Collector {
             }
             _ => {}
         }
+    }
+
+    /// A fault seen by the supervisor; its time is the controller's last sign of life.
+    fn open_fault(&mut self, kind: &str, detected_after_ms: f64, _detected: Instant) {
+        let at_s = self.states.last().map(|s| s.t_s).unwrap_or(0.0);
+        self.faults.push(FaultRecord {
+            kind: kind.to_string(),
+            at_s,
+            detected_after_ms: Some(detected_after_ms),
+            recovered_after_ms: None,
+        });
+        self.open_fault = Some((self.faults.len() - 1, self.last_torque_at));
     }
 
     fn outcome(&self, end: &WatchEnd) -> Outcome {

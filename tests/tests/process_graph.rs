@@ -585,3 +585,86 @@ fn a_stopped_controller_puts_the_plant_in_fail_safe_and_control_resumes() {
         .unwrap();
     assert!((last["v"].as_f64().unwrap() - 1.0).abs() < 0.02, "{last}");
 }
+
+#[test]
+fn a_killed_controller_is_restarted_and_control_recovers() {
+    let (_tmp, dir) = out_dir("restart");
+    let mut sup = spawn(
+        "supervisor",
+        &[
+            "run",
+            "--fixed",
+            "--scenario",
+            "slalom",
+            "--duration",
+            "4",
+            "--no-plots",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    wait_for_file(&dir.join("run.json"), Duration::from_secs(20));
+    std::thread::sleep(Duration::from_millis(1500));
+    let read_pid = || -> u32 {
+        let info: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
+        info["controller_pid"].as_u64().unwrap() as u32
+    };
+    let first = read_pid();
+    // SAFETY: a pid of our own stack.
+    unsafe { libc::kill(first as i32, libc::SIGKILL) };
+    assert!(wait_with_timeout(&mut sup, Duration::from_secs(30)).success());
+    let second = read_pid();
+    assert_ne!(first, second, "run.json names the restarted controller");
+    assert!(
+        !pid_alive(second),
+        "the restarted controller stopped with the run"
+    );
+
+    let r = report(&dir);
+    assert_eq!(r["outcome"]["status"], "completed");
+    let fault = &r["faults"][0];
+    assert_eq!(fault["kind"], "controller-exit", "{r}");
+    let recovered_ms = fault["recovered_after_ms"].as_f64().expect("recovered");
+    assert!(recovered_ms < 2000.0, "{recovered_ms}");
+
+    let messages = mcap_messages(&dir.join("run.mcap"));
+    let seqs: Vec<u64> = messages["/state"]
+        .iter()
+        .map(|m| m["seq"].as_u64().unwrap())
+        .collect();
+    assert!(
+        seqs.windows(2).all(|w| w[1] == w[0] + 1),
+        "gap in /state seq"
+    );
+    let kinds: Vec<&str> = messages["/events"]
+        .iter()
+        .map(|e| e["kind"].as_str().unwrap())
+        .collect();
+    assert!(
+        kinds.contains(&"FailSafeEntered") && kinds.contains(&"FailSafeExited"),
+        "{kinds:?}"
+    );
+
+    // Back on track: 200 ms after the restart the median |e| is under 2 % of the reference.
+    let at_s = fault["at_s"].as_f64().unwrap();
+    let from = at_s + recovered_ms / 1e3 + 0.2;
+    let mut errors: Vec<f64> = trace_text(&dir)
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|x| x.parse::<f64>().unwrap())
+                .collect::<Vec<_>>()
+        })
+        .filter(|r| r[0] >= from && r[0] < from + 0.1)
+        .map(|r| r[9].abs().max(r[10].abs()))
+        .collect();
+    assert!(errors.len() > 50, "{} rows after the restart", errors.len());
+    errors.sort_by(f64::total_cmp);
+    let median = errors[errors.len() / 2];
+    assert!(
+        median < 0.02,
+        "median |e| {median} 200 ms after the restart"
+    );
+}
