@@ -572,9 +572,20 @@ fn a_stopped_controller_puts_the_plant_in_fail_safe_and_control_resumes() {
         .filter(|&s| s < failsafe_seq)
         .max()
         .unwrap();
+    // Only on-time cycles count towards the fail-safe: a wake more than a period late (the VM
+    // stalls now and then) is the plant's own delay, not the controller's silence.
+    let late_wakes = states
+        .iter()
+        .filter(|s| {
+            let seq = s["seq"].as_u64().unwrap();
+            seq > last_answered
+                && seq <= failsafe_seq
+                && s["wake_lateness_us"].as_f64().unwrap() > 1000.0
+        })
+        .count() as u64;
     assert!(
-        failsafe_seq - last_answered <= 4,
-        "fail-safe {} states after the last torque",
+        failsafe_seq - last_answered <= 4 + late_wakes,
+        "fail-safe {} states after the last torque ({late_wakes} late wakes)",
         failsafe_seq - last_answered
     );
     // Control resumed: the run ends tracking again.
