@@ -1,0 +1,128 @@
+//! Crashes of the stack's own processes: nothing that was recorded is lost, nothing is left
+//! running, and the next run starts without manual cleanup.
+
+mod common;
+
+use common::*;
+use std::time::{Duration, Instant};
+
+fn pids(dir: &std::path::Path) -> (u32, u32, u32) {
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
+    let pid = |k: &str| info[k].as_u64().unwrap() as u32;
+    (
+        pid("supervisor_pid"),
+        pid("plant_pid"),
+        pid("controller_pid"),
+    )
+}
+
+/// The /state messages readable from a file that may have no summary (a killed writer).
+fn readable_states(path: &std::path::Path) -> Vec<u64> {
+    let bytes = std::fs::read(path).expect("run.mcap");
+    let mut seqs = Vec::new();
+    for message in mcap::MessageStream::new(&bytes).expect("an MCAP header") {
+        // A killed writer leaves an unfinished chunk at the end: read up to it.
+        let Ok(message) = message else { break };
+        if message.channel.topic == "/state" {
+            let v: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
+            seqs.push(v["seq"].as_u64().unwrap());
+        }
+    }
+    seqs
+}
+
+#[test]
+fn sigkill_of_the_supervisor_stops_the_children_and_keeps_the_recording_up_to_its_last_flush() {
+    let (_tmp, dir) = out_dir("kill-supervisor");
+    let mut sup = spawn(
+        "supervisor",
+        &[
+            "run",
+            "--fixed",
+            "--scenario",
+            "slalom",
+            "--duration",
+            "10",
+            "--no-plots",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    wait_for_file(&dir.join("run.json"), Duration::from_secs(20));
+    std::thread::sleep(Duration::from_millis(1500));
+    let (_, plant, controller) = pids(&dir);
+    sup.kill().unwrap();
+    let _ = sup.wait();
+    let killed = Instant::now();
+    while (pid_alive(plant) || pid_alive(controller)) && killed.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let stopped_after = killed.elapsed();
+    assert!(
+        !pid_alive(plant) && !pid_alive(controller),
+        "children still running"
+    );
+    assert!(
+        stopped_after < Duration::from_secs(1),
+        "children stopped after {stopped_after:?}"
+    );
+
+    assert!(
+        !has_summary(&dir.join("run.mcap")),
+        "a killed writer writes no summary"
+    );
+    let seqs = readable_states(&dir.join("run.mcap"));
+    // 1.5 s ran; flushes every 250 ms lose at most one interval (plus a stall).
+    assert!(seqs.len() > 900, "only {} states readable", seqs.len());
+    assert!(
+        seqs.windows(2).all(|w| w[1] == w[0] + 1),
+        "gap in what was recorded"
+    );
+}
+
+#[test]
+fn after_sigkill_of_every_process_the_next_run_starts_without_cleanup() {
+    let (_tmp, dir) = out_dir("kill-all");
+    let mut sup = spawn(
+        "supervisor",
+        &[
+            "run",
+            "--fixed",
+            "--scenario",
+            "slalom",
+            "--duration",
+            "10",
+            "--no-plots",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    wait_for_file(&dir.join("run.json"), Duration::from_secs(20));
+    std::thread::sleep(Duration::from_millis(800));
+    let (s, p, c) = pids(&dir);
+    for pid in [c, p, s] {
+        // SAFETY: pids of our own stack.
+        unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+    }
+    let _ = sup.wait();
+
+    let (_tmp2, next) = out_dir("after-kill");
+    let out = run(
+        "supervisor",
+        &[
+            "run",
+            "--mode",
+            "lockstep",
+            "--scenario",
+            "slalom",
+            "--duration",
+            "1",
+            "--no-plots",
+            "--out",
+            next.to_str().unwrap(),
+        ],
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    assert_eq!(report(&next)["outcome"]["status"], "completed");
+}
