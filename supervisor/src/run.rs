@@ -231,6 +231,9 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
         info: info.clone(),
     };
     let mut collector = Collector::new(&resolved, recorder, schedule.clone());
+    collector
+        .gain_sets
+        .extend(schedule.scheduled_use(&resolved.scenario));
     let end = watch(
         &node,
         &ports,

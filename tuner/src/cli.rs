@@ -348,6 +348,9 @@ fn sim(args: SimArgs) -> anyhow::Result<i32> {
     let run = simulate(&setup)?;
     let mut report = offline_report(&resolved, run.outcome.clone(), run.metrics, run.cycles);
     report.scheduler = scheduler.to_string();
+    report
+        .gain_sets
+        .extend(setup.schedule.scheduled_use(&resolved.scenario));
     let files = write_run(
         &dir,
         &report,

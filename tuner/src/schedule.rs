@@ -42,6 +42,21 @@ impl GainSchedule {
         }
     }
 
+    /// report.json's record of the scheduled sets: from the second cycle on, a new set every
+    /// cycle (id 1 is the first the supervisor hands over; the trace has them all). `None` for
+    /// `Fixed`.
+    pub fn scheduled_use(&self, scenario: &Scenario) -> Option<shared::report::GainSetUse> {
+        Some(shared::report::GainSetUse {
+            id: 1,
+            from_s: scenario.dt_s,
+            gains: self.initial_gains(scenario)?,
+            source: format!(
+                "{} scheduler: a new set every cycle, applied one cycle late (trace.csv k1..t2)",
+                self.name()
+            ),
+        })
+    }
+
     /// The scheduler's set for the errors of the scenario's initial state, e_0 = V_d(0) − V(0):
     /// what a fuzzy run uses in cycle 0 when no initial set is given. `None` for `Fixed`.
     pub fn initial_gains(&self, scenario: &Scenario) -> Option<GainSet> {

@@ -225,7 +225,11 @@ fn sim_fuzzy_reports_the_fuzzy_scheduler_and_traces_the_scheduled_gains() {
         assert!(stdout.contains("0 refused"), "{stdout}");
         let report = json_file(&d.join(out).join("report.json"));
         assert_eq!(report["scheduler"], "fuzzy");
-        assert_eq!(report["gain_sets"].as_array().unwrap().len(), 1);
+        // The initial set, then the scheduler's, one per cycle from the second on.
+        let sets = report["gain_sets"].as_array().unwrap();
+        assert_eq!(sets.len(), 2);
+        assert_eq!(sets[1]["from_s"], 0.001);
+        assert!(sets[1]["source"].as_str().unwrap().contains("every cycle"));
         let trace = std::fs::read_to_string(d.join(out).join("trace.csv")).unwrap();
         let rows = shared::trace::read_trace(&trace).unwrap();
         let k1: Vec<f64> = rows.iter().map(|r| r[15]).collect();
