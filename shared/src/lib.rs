@@ -4,6 +4,7 @@
 
 pub mod alloc_counter;
 pub mod config;
+pub mod faults;
 pub mod gains;
 pub mod ipc;
 pub mod logging;

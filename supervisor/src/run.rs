@@ -12,6 +12,7 @@ use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use plant::process::Mode;
+use shared::faults::{Fault, FaultPlan};
 use shared::ipc::{self, CallbackProgression, Role, RunId, SupervisorPorts, Turn};
 use shared::report::{
     FaultRecord, GainSetUse, LoopAllocations, RealtimeGranted, SampleCounts, Timing,
@@ -54,6 +55,9 @@ pub struct SupervisorRunArgs {
     /// Do not record run.mcap (to measure what recording costs).
     #[arg(long)]
     pub no_mcap: bool,
+    /// A fault plan (TOML `[[fault]]` entries: kill-controller, hang-controller, kill-plant).
+    #[arg(long)]
+    pub faults: Option<PathBuf>,
     /// How often a controller that dies mid-run is restarted.
     #[arg(long, default_value_t = 3)]
     pub max_restarts: u32,
@@ -100,6 +104,10 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
         .run
         .resolve_scheduled(&args.scheduler, SchedulerKind::Fuzzy)?;
     let fuzzy = matches!(schedule, GainSchedule::Fuzzy(_));
+    let plan = match &args.faults {
+        Some(path) => FaultPlan::load(path, resolved.scenario.duration_s)?,
+        None => FaultPlan::default(),
+    };
     let run_id = RunId::generate();
     let dir = run_directory(
         args.out.as_deref(),
@@ -234,14 +242,18 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
     collector
         .gain_sets
         .extend(schedule.scheduled_use(&resolved.scenario));
+    let policy = WatchPolicy {
+        wake_per_state: fuzzy,
+        restart,
+        faults: plan.fault,
+    };
     let end = watch(
         &node,
         &ports,
         &mut collector,
         &mut plant,
         &mut controller,
-        fuzzy,
-        &restart,
+        &policy,
     )?;
     collector.progress.finish_and_clear();
 
@@ -324,6 +336,15 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
     Ok(report.outcome.status.exit_code())
 }
 
+/// What the watch loop does besides collecting: wake per state (the fuzzy scheduler), restart a
+/// dead controller, inject the fault plan.
+#[derive(Debug, Clone)]
+pub struct WatchPolicy {
+    pub wake_per_state: bool,
+    pub restart: RestartPolicy,
+    pub faults: Vec<Fault>,
+}
+
 /// How the supervisor restarts a controller that died mid-run.
 #[derive(Debug, Clone)]
 pub struct RestartPolicy {
@@ -352,14 +373,14 @@ fn watch(
     collector: &mut Collector,
     plant: &mut ChildProcess,
     controller: &mut ChildProcess,
-    wake_per_state: bool,
-    restart: &RestartPolicy,
+    policy: &WatchPolicy,
 ) -> anyhow::Result<WatchEnd> {
+    let (restart, plan) = (&policy.restart, &policy.faults[..]);
     let ws = ipc::waitset()?;
     // The supervisor is off the critical path: unless it must answer every state (the fuzzy
     // scheduler), it wakes every few ms and drains what queued (the buffers hold ~1 s) instead
     // of competing with plant and controller for the two cores at every sample.
-    let _state_guard = if wake_per_state {
+    let _state_guard = if policy.wake_per_state {
         Some(
             ws.attach_notification(&ports.state)
                 .map_err(ipc::iox("attach state"))?,
@@ -375,6 +396,8 @@ fn watch(
         .map_err(ipc::iox("attach gains"))?;
     let mut controller_hang_reported = false;
     let mut restarts = 0u32;
+    let mut next_fault = 0usize;
+    let mut resume_at: Option<Instant> = None;
     let mut controller_gone = false;
     // When the controller died, and when to start the next one (backoff).
     let mut pending_restart: Option<(Instant, Instant)> = None;
@@ -399,10 +422,41 @@ fn watch(
         if collector.final_state.is_some() {
             return Ok(WatchEnd::Final);
         }
+        let now = Instant::now();
+        while let Some(fault) = plan
+            .get(next_fault)
+            .filter(|f| collector.sim_time() >= f.at_s())
+        {
+            next_fault += 1;
+            collector.inject(fault);
+            let text = format!("fault injected: {}", fault.name());
+            ports.events.send(EventSample::new(
+                EventKind::Fault,
+                Role::Supervisor as i32,
+                collector.sim_time(),
+                &text,
+            ))?;
+            match *fault {
+                Fault::KillController { .. } => controller.signal(libc::SIGKILL),
+                Fault::HangController { duration_s, .. } => {
+                    controller.signal(libc::SIGSTOP);
+                    resume_at = Some(now + Duration::from_secs_f64(duration_s));
+                }
+                Fault::KillPlant { .. } => plant.signal(libc::SIGKILL),
+            }
+        }
+        if resume_at.is_some_and(|at| now >= at) {
+            resume_at = None;
+            controller.signal(libc::SIGCONT);
+        }
         if let Some(status) = plant.poll() {
             drain(ports, collector)?;
             if collector.final_state.is_some() {
                 return Ok(WatchEnd::Final);
+            }
+            if let Some((i, injected, "kill-plant")) = collector.injected {
+                collector.faults[i].detected_after_ms =
+                    Some(injected.elapsed().as_secs_f64() * 1e3);
             }
             return Ok(WatchEnd::PlantDied(format!(
                 "the plant exited without a final sample ({status})"
@@ -513,6 +567,8 @@ struct Collector {
     faults: Vec<FaultRecord>,
     /// The fault awaiting recovery: its index and the last sign of life before it.
     open_fault: Option<(usize, Instant)>,
+    /// The injected fault awaiting detection: index, when, kind.
+    injected: Option<(usize, Instant, &'static str)>,
     last_timing_step: u64,
     timing_seq: u64,
     progress: ProgressBar,
@@ -555,6 +611,7 @@ impl Collector {
             children_realtime: Vec::new(),
             faults: Vec::new(),
             open_fault: None,
+            injected: None,
             last_timing_step: 0,
             timing_seq: 0,
             progress,
@@ -664,12 +721,16 @@ impl Collector {
                 });
                 self.note(format_args!("t = {:.3} s: {}", e.t_s, e.text()));
             }
-            Ok(
-                EventKind::FailSafeEntered
-                | EventKind::FailSafeExited
-                | EventKind::GainSetRefused
-                | EventKind::Fault,
-            ) => {
+            Ok(EventKind::FailSafeEntered) => {
+                // The plant noticed a hung controller: the hang fault is detected.
+                if let Some((i, injected, "hang-controller")) = self.injected {
+                    self.injected = None;
+                    self.faults[i].detected_after_ms = Some(injected.elapsed().as_secs_f64() * 1e3);
+                    self.open_fault = Some((i, injected));
+                }
+                self.note(format_args!("t = {:.3} s: {}", e.t_s, e.text()));
+            }
+            Ok(EventKind::FailSafeExited | EventKind::GainSetRefused | EventKind::Fault) => {
                 self.note(format_args!("t = {:.3} s: {}", e.t_s, e.text()));
             }
             _ => {}
@@ -677,8 +738,18 @@ impl Collector {
     }
 
     /// A fault seen by the supervisor; its time is the controller's last sign of life.
-    fn open_fault(&mut self, kind: &str, detected_after_ms: f64, _detected: Instant) {
-        let at_s = self.states.last().map(|s| s.t_s).unwrap_or(0.0);
+    fn open_fault(&mut self, kind: &str, detected_after_ms: f64, detected: Instant) {
+        // A fault the plan injected is the same fault, seen now: complete its record.
+        if let Some((i, injected, name)) = self.injected.take() {
+            if name == kind || (name == "kill-controller" && kind == "controller-exit") {
+                self.faults[i].detected_after_ms =
+                    Some(detected.duration_since(injected).as_secs_f64() * 1e3);
+                self.open_fault = Some((i, injected));
+                return;
+            }
+            self.injected = Some((i, injected, name));
+        }
+        let at_s = self.sim_time();
         self.faults.push(FaultRecord {
             kind: kind.to_string(),
             at_s,
@@ -686,6 +757,21 @@ impl Collector {
             recovered_after_ms: None,
         });
         self.open_fault = Some((self.faults.len() - 1, self.last_torque_at));
+    }
+
+    fn sim_time(&self) -> f64 {
+        self.states.last().map(|s| s.t_s).unwrap_or(0.0)
+    }
+
+    /// A fault of the plan, injected now; detection and recovery fill in its record.
+    fn inject(&mut self, fault: &Fault) {
+        self.faults.push(FaultRecord {
+            kind: fault.name().to_string(),
+            at_s: self.sim_time(),
+            detected_after_ms: None,
+            recovered_after_ms: None,
+        });
+        self.injected = Some((self.faults.len() - 1, Instant::now(), fault.name()));
     }
 
     fn outcome(&self, end: &WatchEnd) -> Outcome {

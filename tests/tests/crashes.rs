@@ -126,3 +126,94 @@ fn after_sigkill_of_every_process_the_next_run_starts_without_cleanup() {
     assert!(out.status.success(), "{}", text(&out));
     assert_eq!(report(&next)["outcome"]["status"], "completed");
 }
+
+#[test]
+fn a_fault_plan_kills_and_hangs_the_controller_and_the_stack_recovers_from_both() {
+    let tmp = tempfile::tempdir().unwrap();
+    let plan = tmp.path().join("faults.toml");
+    std::fs::write(
+        &plan,
+        "[[fault]]\nat_s = 2.5\nkind = \"hang-controller\"\nduration_s = 0.05\n\n[[fault]]\nat_s = 1.0\nkind = \"kill-controller\"\n",
+    )
+    .unwrap();
+    let dir = tmp.path().join("run");
+    let out = run(
+        "supervisor",
+        &[
+            "run",
+            "--fixed",
+            "--scenario",
+            "slalom",
+            "--duration",
+            "4",
+            "--no-plots",
+            "--faults",
+            plan.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    let r = report(&dir);
+    assert_eq!(r["outcome"]["status"], "completed");
+    let faults = r["faults"].as_array().unwrap();
+    assert_eq!(faults.len(), 2, "{faults:?}");
+    let (kill, hang) = (&faults[0], &faults[1]);
+    assert_eq!(kill["kind"], "kill-controller");
+    assert_eq!(hang["kind"], "hang-controller");
+    assert!((kill["at_s"].as_f64().unwrap() - 1.0).abs() < 0.1);
+    for f in [kill, hang] {
+        let detected = f["detected_after_ms"].as_f64().expect("detected");
+        let recovered = f["recovered_after_ms"].as_f64().expect("recovered");
+        assert!(detected <= recovered, "{f}");
+        assert!(recovered < 2000.0, "{f}");
+    }
+    // The hang lasts 50 ms: control cannot come back sooner, and no restart is needed.
+    assert!(
+        hang["recovered_after_ms"].as_f64().unwrap() >= 50.0,
+        "{hang}"
+    );
+    let events = &mcap_messages(&dir.join("run.mcap"))["/events"];
+    let injected = events
+        .iter()
+        .filter(|e| e["kind"] == "Fault" && e["text"].as_str().unwrap().contains("injected"))
+        .count();
+    assert_eq!(injected, 2);
+    let seqs: Vec<u64> = mcap_messages(&dir.join("run.mcap"))["/state"]
+        .iter()
+        .map(|m| m["seq"].as_u64().unwrap())
+        .collect();
+    assert!(
+        seqs.windows(2).all(|w| w[1] == w[0] + 1),
+        "gap in /state seq"
+    );
+}
+
+#[test]
+fn a_bad_fault_plan_is_refused_before_anything_starts() {
+    let tmp = tempfile::tempdir().unwrap();
+    let plan = tmp.path().join("faults.toml");
+    std::fs::write(
+        &plan,
+        "[[fault]]\nat_s = 30.0\nkind = \"kill-controller\"\n",
+    )
+    .unwrap();
+    let dir = tmp.path().join("run");
+    let out = run(
+        "supervisor",
+        &[
+            "run",
+            "--faults",
+            plan.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("faults.toml") && err.contains("fault[0].at_s") && err.contains("horizon"),
+        "{err}"
+    );
+    assert!(!dir.exists(), "nothing started");
+}
