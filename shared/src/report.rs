@@ -15,6 +15,16 @@ pub enum Status {
 }
 
 impl Status {
+    /// As written in report.json.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Status::Completed => "completed",
+            Status::Singular => "singular",
+            Status::Diverged => "diverged",
+            Status::Aborted => "aborted",
+        }
+    }
+
     /// The process exit code for this outcome (DESIGN.md §7).
     pub fn exit_code(&self) -> i32 {
         match self {

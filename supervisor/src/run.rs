@@ -329,7 +329,7 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
     if report.outcome.status != Status::Completed {
         eprintln!(
             "{}: {}",
-            status_name(report.outcome.status),
+            report.outcome.status.name(),
             report.outcome.message
         );
     }
@@ -916,15 +916,6 @@ impl Collector {
             &series,
         )
         .with_context(|| format!("cannot write {}", path.display()))
-    }
-}
-
-fn status_name(status: Status) -> &'static str {
-    match status {
-        Status::Completed => "completed",
-        Status::Singular => "singular",
-        Status::Diverged => "diverged",
-        Status::Aborted => "aborted",
     }
 }
 

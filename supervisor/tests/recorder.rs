@@ -2,52 +2,13 @@
 //! allocate, whether the queue has room or is full. A separate test binary because it installs
 //! its own global allocator.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
+use shared::alloc_counter::{thread_allocations, CountingAllocator};
 use shared::wire::{EventKind, EventSample, StateSample, TorqueSample};
 use supervisor::recorder::{Record, Recorder, RecorderOptions, TimingRecord};
 
-thread_local! {
-    /// Per thread, so the writer thread's own (allowed) allocations are not counted.
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-fn count() {
-    // try_with: never panic inside the allocator, even during thread teardown.
-    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-}
-
-struct PerThreadCountingAllocator;
-
-// SAFETY: forwards every call to `System` unchanged; the counter touches no allocated memory.
-unsafe impl GlobalAlloc for PerThreadCountingAllocator {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc_zeroed(layout) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
+// Counted per thread, so the writer thread's own (allowed) allocations are not counted.
 #[global_allocator]
-static ALLOCATOR: PerThreadCountingAllocator = PerThreadCountingAllocator;
+static ALLOCATOR: CountingAllocator = CountingAllocator;
 
 #[test]
 fn push_never_allocates() {
@@ -60,14 +21,11 @@ fn push_never_allocates() {
     let recorder = Recorder::start(&path, options).unwrap();
     let event = EventSample::new(EventKind::Started, 0, 0.0, "started");
 
-    let probe = ALLOCATIONS.with(Cell::get);
+    let probe = thread_allocations();
     drop(std::hint::black_box(Vec::<u8>::with_capacity(16)));
-    assert!(
-        ALLOCATIONS.with(Cell::get) > probe,
-        "the counter does not count"
-    );
+    assert!(thread_allocations() > probe, "the counter does not count");
 
-    let before = ALLOCATIONS.with(Cell::get);
+    let before = thread_allocations();
     let mut accepted = 0u64;
     for seq in 0..20_000u64 {
         let record = match seq % 4 {
@@ -87,7 +45,7 @@ fn push_never_allocates() {
         };
         accepted += u64::from(recorder.push(record));
     }
-    let allocations = ALLOCATIONS.with(Cell::get) - before;
+    let allocations = thread_allocations() - before;
 
     let dropped = recorder.dropped();
     let stats = recorder.finish().unwrap();

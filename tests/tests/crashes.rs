@@ -6,17 +6,6 @@ mod common;
 use common::*;
 use std::time::{Duration, Instant};
 
-fn pids(dir: &std::path::Path) -> (u32, u32, u32) {
-    let info: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
-    let pid = |k: &str| info[k].as_u64().unwrap() as u32;
-    (
-        pid("supervisor_pid"),
-        pid("plant_pid"),
-        pid("controller_pid"),
-    )
-}
-
 /// The /state messages readable from a file that may have no summary (a killed writer).
 fn readable_states(path: &std::path::Path) -> Vec<u64> {
     let bytes = std::fs::read(path).expect("run.mcap");
@@ -34,24 +23,9 @@ fn readable_states(path: &std::path::Path) -> Vec<u64> {
 
 #[test]
 fn sigkill_of_the_supervisor_stops_the_children_and_keeps_the_recording_up_to_its_last_flush() {
-    let (_tmp, dir) = out_dir("kill-supervisor");
-    let mut sup = spawn(
-        "supervisor",
-        &[
-            "run",
-            "--fixed",
-            "--scenario",
-            "slalom",
-            "--duration",
-            "10",
-            "--no-plots",
-            "--out",
-            dir.to_str().unwrap(),
-        ],
-    );
-    wait_for_file(&dir.join("run.json"), Duration::from_secs(20));
+    let (_tmp, dir, mut sup) = start_stack("kill-supervisor", "10");
     std::thread::sleep(Duration::from_millis(1500));
-    let (_, plant, controller) = pids(&dir);
+    let (plant, controller) = (pid_of(&dir, "plant_pid"), pid_of(&dir, "controller_pid"));
     sup.kill().unwrap();
     let _ = sup.wait();
     let killed = Instant::now();
@@ -75,33 +49,14 @@ fn sigkill_of_the_supervisor_stops_the_children_and_keeps_the_recording_up_to_it
     let seqs = readable_states(&dir.join("run.mcap"));
     // 1.5 s ran; flushes every 250 ms lose at most one interval (plus a stall).
     assert!(seqs.len() > 900, "only {} states readable", seqs.len());
-    assert!(
-        seqs.windows(2).all(|w| w[1] == w[0] + 1),
-        "gap in what was recorded"
-    );
+    assert_gap_free(&seqs, "recorded /state");
 }
 
 #[test]
 fn after_sigkill_of_every_process_the_next_run_starts_without_cleanup() {
-    let (_tmp, dir) = out_dir("kill-all");
-    let mut sup = spawn(
-        "supervisor",
-        &[
-            "run",
-            "--fixed",
-            "--scenario",
-            "slalom",
-            "--duration",
-            "10",
-            "--no-plots",
-            "--out",
-            dir.to_str().unwrap(),
-        ],
-    );
-    wait_for_file(&dir.join("run.json"), Duration::from_secs(20));
+    let (_tmp, dir, mut sup) = start_stack("kill-all", "10");
     std::thread::sleep(Duration::from_millis(800));
-    let (s, p, c) = pids(&dir);
-    for pid in [c, p, s] {
+    for pid in ["controller_pid", "plant_pid", "supervisor_pid"].map(|who| pid_of(&dir, who)) {
         // SAFETY: pids of our own stack.
         unsafe { libc::kill(pid as i32, libc::SIGKILL) };
     }
@@ -179,14 +134,8 @@ fn a_fault_plan_kills_and_hangs_the_controller_and_the_stack_recovers_from_both(
         .filter(|e| e["kind"] == "Fault" && e["text"].as_str().unwrap().contains("injected"))
         .count();
     assert_eq!(injected, 2);
-    let seqs: Vec<u64> = mcap_messages(&dir.join("run.mcap"))["/state"]
-        .iter()
-        .map(|m| m["seq"].as_u64().unwrap())
-        .collect();
-    assert!(
-        seqs.windows(2).all(|w| w[1] == w[0] + 1),
-        "gap in /state seq"
-    );
+    let seqs = seqs(&mcap_messages(&dir.join("run.mcap"))["/state"]);
+    assert_gap_free(&seqs, "/state");
 }
 
 #[test]

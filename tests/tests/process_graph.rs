@@ -149,14 +149,11 @@ fn realtime_run_records_every_state_gap_free_and_a_complete_report() {
     let messages = mcap_messages(&dir.join("run.mcap"));
     assert!(has_summary(&dir.join("run.mcap")));
     let states = &messages["/state"];
-    let seqs: Vec<u64> = states.iter().map(|m| m["seq"].as_u64().unwrap()).collect();
-    assert!(
-        seqs.windows(2).all(|w| w[1] == w[0] + 1),
-        "gap in /state seq"
-    );
-    assert_eq!(seqs[0], 0);
+    let state_seqs = seqs(states);
+    assert_gap_free(&state_seqs, "/state");
+    assert_eq!(state_seqs[0], 0);
     // Every published state is in the file: the last one is the plant's final sample.
-    let published_states = seqs.len() as u64;
+    let published_states = state_seqs.len() as u64;
     let last = states.last().unwrap();
     assert_eq!(
         last["flags"].as_u64().unwrap() & 1,
@@ -175,14 +172,8 @@ fn realtime_run_records_every_state_gap_free_and_a_complete_report() {
     assert_eq!(r["samples"]["dropped"], 0);
     // Every published torque is in the file too, gap-free (a controller that woke to several
     // states after a host stall answers only the newest, so there may be fewer torques).
-    let torque_seqs: Vec<u64> = messages["/torque"]
-        .iter()
-        .map(|m| m["seq"].as_u64().unwrap())
-        .collect();
-    assert!(
-        torque_seqs.windows(2).all(|w| w[1] == w[0] + 1),
-        "gap in /torque seq"
-    );
+    let torque_seqs = seqs(&messages["/torque"]);
+    assert_gap_free(&torque_seqs, "/torque");
     let published = r["samples"]["published"].as_u64().unwrap();
     assert_eq!(
         published,
@@ -261,24 +252,9 @@ fn two_stacks_at_the_same_moment_do_not_see_each_other() {
 
 #[test]
 fn sigint_stops_the_stack_and_leaves_a_finished_recording() {
-    let (_tmp, dir) = out_dir("sigint");
-    let mut sup = spawn(
-        "supervisor",
-        &[
-            "run",
-            "--scenario",
-            "slalom",
-            "--duration",
-            "10",
-            "--no-plots",
-            "--out",
-            dir.to_str().unwrap(),
-        ],
-    );
-    wait_for_file(&dir.join("run.json"), Duration::from_secs(20));
+    let (_tmp, dir, mut sup) = start_stack("sigint", "10");
     std::thread::sleep(Duration::from_millis(1500));
-    let info: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
+    let info = run_info(&dir);
     // SAFETY: a pid we started.
     unsafe { libc::kill(sup.id() as i32, libc::SIGINT) };
     let status = wait_with_timeout(&mut sup, Duration::from_secs(15));
@@ -305,22 +281,7 @@ fn run_with_handover(
     gains_args: &[&str],
     after: Duration,
 ) -> (tempfile::TempDir, std::path::PathBuf, std::process::Output) {
-    let (tmp, dir) = out_dir(name);
-    let mut sup = spawn(
-        "supervisor",
-        &[
-            "run",
-            "--fixed",
-            "--scenario",
-            "slalom",
-            "--duration",
-            "4",
-            "--no-plots",
-            "--out",
-            dir.to_str().unwrap(),
-        ],
-    );
-    wait_for_file(&dir.join("run.json"), Duration::from_secs(20));
+    let (tmp, dir, mut sup) = start_stack(name, "4");
     std::thread::sleep(after);
     let handed = run(
         "supervisor",
@@ -521,26 +482,9 @@ fn bad_input_is_refused_before_anything_starts() {
 
 #[test]
 fn a_stopped_controller_puts_the_plant_in_fail_safe_and_control_resumes() {
-    let (_tmp, dir) = out_dir("failsafe");
-    let mut sup = spawn(
-        "supervisor",
-        &[
-            "run",
-            "--fixed",
-            "--scenario",
-            "slalom",
-            "--duration",
-            "3",
-            "--no-plots",
-            "--out",
-            dir.to_str().unwrap(),
-        ],
-    );
-    wait_for_file(&dir.join("run.json"), Duration::from_secs(20));
+    let (_tmp, dir, mut sup) = start_stack("failsafe", "3");
     std::thread::sleep(Duration::from_millis(1200));
-    let info: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
-    let controller = info["controller_pid"].as_u64().unwrap() as i32;
+    let controller = pid_of(&dir, "controller_pid") as i32;
     // SAFETY: a pid of our own stack.
     unsafe { libc::kill(controller, libc::SIGSTOP) };
     std::thread::sleep(Duration::from_millis(100));
@@ -599,33 +543,13 @@ fn a_stopped_controller_puts_the_plant_in_fail_safe_and_control_resumes() {
 
 #[test]
 fn a_killed_controller_is_restarted_and_control_recovers() {
-    let (_tmp, dir) = out_dir("restart");
-    let mut sup = spawn(
-        "supervisor",
-        &[
-            "run",
-            "--fixed",
-            "--scenario",
-            "slalom",
-            "--duration",
-            "4",
-            "--no-plots",
-            "--out",
-            dir.to_str().unwrap(),
-        ],
-    );
-    wait_for_file(&dir.join("run.json"), Duration::from_secs(20));
+    let (_tmp, dir, mut sup) = start_stack("restart", "4");
     std::thread::sleep(Duration::from_millis(1500));
-    let read_pid = || -> u32 {
-        let info: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
-        info["controller_pid"].as_u64().unwrap() as u32
-    };
-    let first = read_pid();
+    let first = pid_of(&dir, "controller_pid");
     // SAFETY: a pid of our own stack.
     unsafe { libc::kill(first as i32, libc::SIGKILL) };
     assert!(wait_with_timeout(&mut sup, Duration::from_secs(30)).success());
-    let second = read_pid();
+    let second = pid_of(&dir, "controller_pid");
     assert_ne!(first, second, "run.json names the restarted controller");
     assert!(
         !pid_alive(second),
@@ -640,14 +564,8 @@ fn a_killed_controller_is_restarted_and_control_recovers() {
     assert!(recovered_ms < 2000.0, "{recovered_ms}");
 
     let messages = mcap_messages(&dir.join("run.mcap"));
-    let seqs: Vec<u64> = messages["/state"]
-        .iter()
-        .map(|m| m["seq"].as_u64().unwrap())
-        .collect();
-    assert!(
-        seqs.windows(2).all(|w| w[1] == w[0] + 1),
-        "gap in /state seq"
-    );
+    let seqs = seqs(&messages["/state"]);
+    assert_gap_free(&seqs, "/state");
     let kinds: Vec<&str> = messages["/events"]
         .iter()
         .map(|e| e["kind"].as_str().unwrap())

@@ -384,10 +384,7 @@ pub fn print_summary(report: &Report) {
         report.law,
         report.scheduler,
         report.initial_gains,
-        serde_json::to_value(report.outcome.status)
-            .ok()
-            .and_then(|v| v.as_str().map(String::from))
-            .unwrap_or_default(),
+        report.outcome.status.name(),
         report.cycles,
         report.outcome.t_s
     );

@@ -110,54 +110,45 @@ pub fn write_run_plots(
     )?;
     written.push(path);
 
-    let path = dir.join("errors.png");
-    let top = Panel::new("e_v (m/s)")
-        .zero_line()
-        .with(Series::line(ts(|r| r.e[0]), CHANNEL[0]));
-    let bottom = Panel::new("e_ψ_dot (rad/s)")
-        .zero_line()
-        .with(Series::line(ts(|r| r.e[1]), CHANNEL[1]));
-    write_time_pair(
-        &path,
-        &figure_title(title, "tracking errors"),
-        &top,
-        &bottom,
-        None,
-    )?;
-    written.push(path);
-
-    let path = dir.join("torques.png");
-    let top = Panel::new("τ₁ (N·m)")
-        .zero_line()
-        .with(Series::line(ts(|r| r.tau[0]), CHANNEL[0]));
-    let bottom = Panel::new("τ₂ (N·m)")
-        .zero_line()
-        .with(Series::line(ts(|r| r.tau[1]), CHANNEL[1]));
-    write_time_pair(
-        &path,
-        &figure_title(title, "control torques"),
-        &top,
-        &bottom,
-        None,
-    )?;
-    written.push(path);
-
-    // σ = k·e + ∫e, so σ carries the unit of ∫e.
-    let path = dir.join("macro_variables.png");
-    let top = Panel::new("σ₁ (m)")
-        .zero_line()
-        .with(Series::line(ts(|r| r.sigma[0]), CHANNEL[0]));
-    let bottom = Panel::new("σ₂ (rad)")
-        .zero_line()
-        .with(Series::line(ts(|r| r.sigma[1]), CHANNEL[1]));
-    write_time_pair(
-        &path,
-        &figure_title(title, "macro variables"),
-        &top,
-        &bottom,
-        None,
-    )?;
-    written.push(path);
+    // One quantity per channel, about zero. σ = k·e + ∫e, so σ carries the unit of ∫e.
+    type Channels = fn(&TraceRow) -> [f64; 2];
+    let per_channel: [(&str, &str, [&str; 2], Channels); 3] = [
+        (
+            "errors.png",
+            "tracking errors",
+            ["e_v (m/s)", "e_ψ_dot (rad/s)"],
+            |r| r.e,
+        ),
+        (
+            "torques.png",
+            "control torques",
+            ["τ₁ (N·m)", "τ₂ (N·m)"],
+            |r| r.tau,
+        ),
+        (
+            "macro_variables.png",
+            "macro variables",
+            ["σ₁ (m)", "σ₂ (rad)"],
+            |r| r.sigma,
+        ),
+    ];
+    for (file, what, labels, channels) in per_channel {
+        let panel = |i: usize| {
+            let points = decimate(rows.iter().map(|r| (r.t, channels(r)[i])), MAX_POINTS);
+            Panel::new(labels[i])
+                .zero_line()
+                .with(Series::line(points, CHANNEL[i]))
+        };
+        let path = dir.join(file);
+        write_time_pair(
+            &path,
+            &figure_title(title, what),
+            &panel(0),
+            &panel(1),
+            None,
+        )?;
+        written.push(path);
+    }
 
     let path = dir.join("lyapunov.png");
     let lyapunov = rows

@@ -119,3 +119,51 @@ pub fn out_dir(name: &str) -> (tempfile::TempDir, PathBuf) {
     let dir = tmp.path().join("run");
     (tmp, dir)
 }
+
+/// Starts `supervisor run --fixed --scenario slalom --duration <duration> --no-plots` into a
+/// fresh folder and waits until the stack is up (its run.json exists).
+pub fn start_stack(name: &str, duration: &str) -> (tempfile::TempDir, PathBuf, Child) {
+    let (tmp, dir) = out_dir(name);
+    let args = [
+        "run",
+        "--fixed",
+        "--scenario",
+        "slalom",
+        "--duration",
+        duration,
+        "--no-plots",
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    let child = spawn("supervisor", &args);
+    wait_for_file(&dir.join("run.json"), Duration::from_secs(20));
+    (tmp, dir, child)
+}
+
+/// A run folder's run.json.
+pub fn run_info(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).expect("run.json"))
+        .expect("run.json is JSON")
+}
+
+/// The pid run.json gives for `who` (`supervisor_pid`, `plant_pid`, `controller_pid`).
+pub fn pid_of(dir: &Path, who: &str) -> u32 {
+    run_info(dir)[who]
+        .as_u64()
+        .unwrap_or_else(|| panic!("run.json lacks {who}")) as u32
+}
+
+/// The `seq` fields of recorded messages.
+pub fn seqs(messages: &[serde_json::Value]) -> Vec<u64> {
+    messages
+        .iter()
+        .map(|m| m["seq"].as_u64().expect("seq"))
+        .collect()
+}
+
+pub fn assert_gap_free(seqs: &[u64], what: &str) {
+    assert!(
+        seqs.windows(2).all(|w| w[1] == w[0] + 1),
+        "gap in {what} seq"
+    );
+}
