@@ -765,14 +765,18 @@ pub enum FuzzyConfigError {
     /// The TOML did not parse or did not match the schema; toml's message names the key.
     #[error(transparent)]
     Toml(#[from] toml::de::Error),
-    /// A value is out of range; `field` is its path, e.g. `outputs.t1.S`.
+    /// A value is out of range; `field` is its path, e.g. `outputs.t1.S[0]`, and `reason`
+    /// says what it is and what it must be.
     #[error("{field}: {reason}")]
-    Invalid { field: String, reason: &'static str },
+    Invalid { field: String, reason: String },
 }
 
 impl FuzzyConfigError {
-    fn invalid(field: String, reason: &'static str) -> Self {
-        Self::Invalid { field, reason }
+    fn invalid(field: String, reason: impl Into<String>) -> Self {
+        Self::Invalid {
+            field,
+            reason: reason.into(),
+        }
     }
 
     /// The path of the offending field, for a validation error.
@@ -781,6 +785,12 @@ impl FuzzyConfigError {
             Self::Invalid { field, .. } => Some(field),
             Self::Toml(_) => None,
         }
+    }
+}
+
+impl From<shared::config::FieldError> for FuzzyConfigError {
+    fn from(err: shared::config::FieldError) -> Self {
+        Self::invalid(err.field, err.reason)
     }
 }
 
@@ -794,35 +804,25 @@ impl FuzzyConfig {
 
     /// Rejects what the scheduler cannot use: non-finite numbers, non-positive scales, sigmas,
     /// or output centroids (gains and time constants must be > 0), σ_lower > σ_upper, c_l > c_r.
+    /// A bad number is named to the element (`inputs.e_v.N.sigma[1]`, `outputs.t2.M[0]`) with
+    /// its value.
     pub fn validate(&self) -> Result<(), FuzzyConfigError> {
+        use shared::config::{require_finite, require_positive};
         let inputs = [
             ("e_v", &self.inputs.e_v),
             ("e_psi_dot", &self.inputs.e_psi_dot),
         ];
         for (name, input) in inputs {
-            if !(input.scale.is_finite() && input.scale > 0.0) {
-                return Err(FuzzyConfigError::invalid(
-                    format!("inputs.{name}.scale"),
-                    "must be finite and > 0",
-                ));
-            }
+            require_positive(&format!("inputs.{name}.scale"), input.scale)?;
             for (term, set) in input.sets() {
-                if !set.centre.is_finite() {
-                    return Err(FuzzyConfigError::invalid(
-                        format!("inputs.{name}.{term}.centre"),
-                        "must be finite",
-                    ));
-                }
+                let field = format!("inputs.{name}.{term}");
+                require_finite(&format!("{field}.centre"), set.centre)?;
                 let [lower, upper] = set.sigma;
-                if !(lower.is_finite() && upper.is_finite() && lower > 0.0 && upper > 0.0) {
-                    return Err(FuzzyConfigError::invalid(
-                        format!("inputs.{name}.{term}.sigma"),
-                        "must be finite and > 0",
-                    ));
-                }
+                require_positive(&format!("{field}.sigma[0]"), lower)?;
+                require_positive(&format!("{field}.sigma[1]"), upper)?;
                 if lower > upper {
                     return Err(FuzzyConfigError::invalid(
-                        format!("inputs.{name}.{term}.sigma"),
+                        format!("{field}.sigma"),
                         "the lower-MF sigma (first) must be <= the upper-MF sigma (second)",
                     ));
                 }
@@ -830,17 +830,11 @@ impl FuzzyConfig {
         }
         for (name, sets) in OUTPUT_NAMES.iter().zip(self.outputs.by_index()) {
             for (term, [cl, cr]) in ["S", "M", "B"].into_iter().zip(sets.centroids()) {
-                if !(cl.is_finite() && cr.is_finite() && cl > 0.0 && cr > 0.0) {
-                    return Err(FuzzyConfigError::invalid(
-                        format!("outputs.{name}.{term}"),
-                        "c_l and c_r must be finite and > 0",
-                    ));
-                }
+                let field = format!("outputs.{name}.{term}");
+                require_positive(&format!("{field}[0]"), cl)?;
+                require_positive(&format!("{field}[1]"), cr)?;
                 if cl > cr {
-                    return Err(FuzzyConfigError::invalid(
-                        format!("outputs.{name}.{term}"),
-                        "c_l must be <= c_r",
-                    ));
+                    return Err(FuzzyConfigError::invalid(field, "c_l must be <= c_r"));
                 }
             }
         }
@@ -1642,15 +1636,15 @@ mod tests {
         assert_eq!(err.to_string(), "outputs.t1.S: c_l must be <= c_r");
         assert_eq!(
             invalid_field("[outputs.k2]\nS = [300, 320]\nM = [0, 410]\nB = [480, 500]"),
-            "outputs.k2.M"
+            "outputs.k2.M[0]"
         );
         assert_eq!(
             invalid_field("[outputs.k1]\nS = [300, 320]\nM = [390, 410]\nB = [480, inf]"),
-            "outputs.k1.B"
+            "outputs.k1.B[1]"
         );
         assert_eq!(
             invalid_field("[outputs.t2]\nS = [nan, 0.003]\nM = [0.01, 0.01]\nB = [0.02, 0.02]"),
-            "outputs.t2.S"
+            "outputs.t2.S[0]"
         );
         assert_eq!(invalid_field("[inputs.e_v]\nscale = 0"), "inputs.e_v.scale");
         assert_eq!(
@@ -1659,11 +1653,11 @@ mod tests {
         );
         assert_eq!(
             invalid_field("[inputs.e_v]\nZ = { centre = 0, sigma = [0.0, 0.6] }"),
-            "inputs.e_v.Z.sigma"
+            "inputs.e_v.Z.sigma[0]"
         );
         assert_eq!(
             invalid_field("[inputs.e_v]\nN = { centre = -1, sigma = [0.4, nan] }"),
-            "inputs.e_v.N.sigma"
+            "inputs.e_v.N.sigma[1]"
         );
         assert_eq!(
             invalid_field("[inputs.e_psi_dot]\nP = { centre = 1, sigma = [0.6, 0.4] }"),
@@ -1673,6 +1667,18 @@ mod tests {
             invalid_field("[inputs.e_psi_dot]\nP = { centre = inf, sigma = [0.4, 0.6] }"),
             "inputs.e_psi_dot.P.centre"
         );
+
+        // A bad number is named to the element, with its value.
+        let err = FuzzyConfig::from_toml_str(
+            "[outputs.t2]\nS = [0.002, 0.003]\nM = [0.0095, nan]\nB = [0.02, 0.02]",
+        )
+        .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "outputs.t2.M[1]: is NaN; it must be a finite number > 0"
+        );
+        let err = FuzzyConfig::from_toml_str("[inputs.e_v]\nscale = -2").unwrap_err();
+        assert_eq!(err.to_string(), "inputs.e_v.scale: is -2; it must be > 0");
 
         // Schema errors come from toml, whose message names the key.
         let err = FuzzyConfig::from_toml_str("[inputs.e_v]\nscael = 1").unwrap_err();
@@ -1687,7 +1693,7 @@ mod tests {
         let mut config = FuzzyConfig::default();
         config.outputs.k1.s = [-1.0, 2.0];
         let err = It2FuzzyScheduler::new(config).unwrap_err();
-        assert_eq!(err.field(), Some("outputs.k1.S"));
+        assert_eq!(err.field(), Some("outputs.k1.S[0]"));
     }
 
     #[test]

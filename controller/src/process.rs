@@ -243,7 +243,7 @@ impl ControllerLoop {
             state.step,
             &RobotState {
                 q: state.q,
-                v: state.v,
+                v: state.sensed_v,
             },
         );
         let compute_ns = monotonic_ns() - receive_ns;

@@ -5,16 +5,21 @@
 //! Pure computation: the plant process and the offline simulation both drive [`Plant`].
 
 pub mod disturbance;
+pub mod faults;
 pub mod model;
 pub mod process;
 
 pub use disturbance::Disturbance;
+pub use faults::{FailSafe, FailSafeChange, PhysicsFaults};
 pub use model::{
     distance_to_singularity, integrate_zoh, state_derivative, Angle, Dynamics, Mat2,
     ModelConstants, RobotParameters, RobotState, Steering, RK4_SUBSTEPS,
 };
 
 use shared::{PlantOptions, Scenario};
+
+/// Missing torque cycles after which the plant brakes (the plant process's default).
+pub const DEFAULT_FAILSAFE_AFTER: u32 = 3;
 
 /// Time constant of the fail-safe brake (s).
 pub const SAFE_BRAKE_TIME_S: f64 = 0.5;
@@ -46,8 +51,20 @@ pub struct PlantSample {
     pub step: u64,
     pub t_s: f64,
     pub state: RobotState,
+    /// The velocities [v, ψ̇] the sensors report (the true ones unless a sensor fault acts).
+    pub sensed_v: [f64; 2],
     /// The disturbance acting at t.
     pub d: [f64; 2],
+}
+
+impl PlantSample {
+    /// The state as the controller sees it: true pose, sensed velocities.
+    pub fn sensed(&self) -> RobotState {
+        RobotState {
+            q: self.state.q,
+            v: self.sensed_v,
+        }
+    }
 }
 
 /// The sampled plant.
@@ -56,6 +73,7 @@ pub struct Plant {
     params: RobotParameters,
     options: PlantOptions,
     disturbance: Disturbance,
+    faults: PhysicsFaults,
     dt: f64,
     step: u64,
     state: RobotState,
@@ -69,6 +87,7 @@ impl Plant {
             params: RobotParameters::from(&scenario.plant),
             options: scenario.plant,
             disturbance,
+            faults: PhysicsFaults::new(&scenario.fault, scenario.dt_s),
             dt: scenario.dt_s,
             step: 0,
             state: RobotState {
@@ -105,8 +124,21 @@ impl Plant {
             step: self.step,
             t_s,
             state: self.state,
-            d: self.disturbance.at(t_s),
+            sensed_v: self.faults.sense(self.step, self.state.v),
+            d: self.disturbance_at(t_s),
         }
+    }
+
+    /// d(t): the scenario's disturbances and the faults' (eq. 14).
+    #[inline]
+    fn disturbance_at(&self, t: f64) -> [f64; 2] {
+        let (a, b) = (self.disturbance.at(t), self.faults.disturbance(t));
+        [a[0] + b[0], a[1] + b[1]]
+    }
+
+    /// Whether the torque answering the current state is lost on its way (`drop-torque`).
+    pub fn torque_lost(&self) -> bool {
+        self.faults.torque_lost(self.time())
     }
 
     /// The torque the actuators can produce (the optional torque limit).
@@ -130,10 +162,11 @@ impl Plant {
                 reason: format!("non-finite torque {tau:?} refused"),
             });
         }
+        let tau = self.faults.actuate(t0, tau);
         let tau = self.saturate(tau);
-        let disturbance = &self.disturbance;
+        let this = &*self;
         let mut next = integrate_zoh(&self.params, &self.state, tau, t0, self.dt, |t| {
-            disturbance.at(t)
+            this.disturbance_at(t)
         });
         self.apply_steering_limit(&mut next);
         let t1 = (self.step + 1) as f64 * self.dt;

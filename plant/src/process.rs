@@ -10,7 +10,7 @@
 //! After start-up the loop allocates nothing: events are formatted into fixed buffers and no
 //! log line is written per cycle (the Stopped event carries the allocation count to prove it).
 
-use crate::{safe_torque, Plant, PlantStop};
+use crate::{FailSafe, FailSafeChange, Plant, PlantStop};
 use anyhow::Context;
 use clap::{Parser, ValueEnum};
 use shared::ipc::{self, PlantPorts, Role, RunId};
@@ -56,7 +56,7 @@ pub struct PlantArgs {
     #[arg(long, default_value_t = 0)]
     pub spin_us: u64,
     /// Fail-safe after this many on-time cycles without fresh torque.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = crate::DEFAULT_FAILSAFE_AFTER)]
     pub failsafe_after: u32,
     /// How long to wait for the controller and supervisor at start-up (ms).
     #[arg(long, default_value_t = 10_000)]
@@ -165,14 +165,11 @@ struct PlantLoop {
     cycles: u64,
     period_ns: u64,
     spin_ns: u64,
-    failsafe_after: u32,
     torque_timeout: Duration,
-    /// The torque in effect (zero-order hold).
-    held: [f64; 2],
+    /// The torque in effect (zero-order hold), or the safe torque.
+    failsafe: FailSafe,
     /// seq of the last published state, which the next torque must answer.
     last_seq: u64,
-    stale_cycles: u32,
-    failsafe: bool,
     failsafe_cycles: u64,
     missed: u64,
     lateness_ns: i64,
@@ -187,12 +184,9 @@ impl PlantLoop {
             cycles: scenario.cycles(),
             period_ns: (scenario.dt_s * 1e9).round() as u64,
             spin_ns: args.spin_us * 1000,
-            failsafe_after: args.failsafe_after.max(1),
             torque_timeout: Duration::from_millis(args.torque_timeout_ms),
-            held: [0.0; 2],
+            failsafe: FailSafe::new(args.failsafe_after),
             last_seq: 0,
-            stale_cycles: 0,
-            failsafe: false,
             failsafe_cycles: 0,
             missed: 0,
             lateness_ns: 0,
@@ -210,10 +204,11 @@ impl PlantLoop {
             t_s: sample.t_s,
             q: sample.state.q,
             v: sample.state.v,
+            sensed_v: sample.sensed_v,
             d: sample.d,
             wake_lateness_ns: lateness_ns,
             missed_cycles: self.missed.min(u32::MAX as u64) as u32,
-            failsafe: self.failsafe as u32,
+            failsafe: self.failsafe.is_active() as u32,
             flags,
             ..Default::default()
         })?;
@@ -243,6 +238,15 @@ impl PlantLoop {
         Ok(fresh)
     }
 
+    /// A torque that answers the last state, unless a `drop-torque` fault loses it on the way.
+    fn arrived(&mut self, t: TorqueSample) -> anyhow::Result<()> {
+        if self.plant.torque_lost() {
+            self.stale()
+        } else {
+            self.accept(t)
+        }
+    }
+
     fn run(&mut self, node: &ipc::StackNode) -> anyhow::Result<End> {
         self.publish(0, 0)?;
         let t0 = monotonic_ns();
@@ -263,7 +267,7 @@ impl PlantLoop {
                     self.missed += periods - 1;
                     let on_time = periods == 1;
                     match self.fresh_torque()? {
-                        Some(t) => self.accept(t)?,
+                        Some(t) => self.arrived(t)?,
                         None if on_time => self.stale()?,
                         None => {}
                     }
@@ -271,7 +275,7 @@ impl PlantLoop {
                 }
                 Mode::Lockstep => match self.await_torque(node)? {
                     Some(t) => {
-                        self.accept(t)?;
+                        self.arrived(t)?;
                         1
                     }
                     None if ipc::termination_requested(node) => return Ok(End::Terminated),
@@ -279,12 +283,10 @@ impl PlantLoop {
                 },
             };
             for _ in 0..periods {
-                let tau = if self.failsafe {
+                if self.failsafe.is_active() {
                     self.failsafe_cycles += 1;
-                    safe_torque(self.plant.parameters(), &self.plant.state())
-                } else {
-                    self.held
-                };
+                }
+                let tau = self.failsafe.torque(&self.plant);
                 if let Err(stop) = self.plant.step(tau) {
                     return Ok(End::Stopped(stop));
                 }
@@ -299,14 +301,8 @@ impl PlantLoop {
     }
 
     fn accept(&mut self, t: TorqueSample) -> anyhow::Result<()> {
-        self.stale_cycles = 0;
-        if !(t.tau[0].is_finite() && t.tau[1].is_finite()) {
-            // Never actuate a non-finite torque: treat it as missing.
-            return self.stale();
-        }
-        self.held = t.tau;
-        if self.failsafe {
-            self.failsafe = false;
+        // A non-finite torque is never actuated: FailSafe counts it as missing.
+        if self.failsafe.fresh(t.tau) == FailSafeChange::Exited {
             self.event(
                 EventKind::FailSafeExited,
                 format_args!(
@@ -319,15 +315,10 @@ impl PlantLoop {
     }
 
     fn stale(&mut self) -> anyhow::Result<()> {
-        self.stale_cycles += 1;
-        if !self.failsafe && self.stale_cycles >= self.failsafe_after {
-            self.failsafe = true;
+        if let FailSafeChange::Entered(cycles) = self.failsafe.missing() {
             self.event(
                 EventKind::FailSafeEntered,
-                format_args!(
-                    "no torque for {} cycles: braking (safe torque)",
-                    self.stale_cycles
-                ),
+                format_args!("no torque for {cycles} cycles: braking (safe torque)"),
             )?;
         }
         Ok(())

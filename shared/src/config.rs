@@ -120,9 +120,8 @@ pub fn require_non_negative(field: &str, value: f64) -> Result<(), FieldError> {
 pub fn parse_toml<T: DeserializeOwned>(file: &str, text: &str) -> Result<T, ConfigError> {
     let deserializer = toml::Deserializer::new(text);
     serde_path_to_error::deserialize(deserializer).map_err(|err| {
-        let field = err.path().to_string();
-        let field = if field == "." { String::new() } else { field };
         let reason = first_line(err.inner().message());
+        let field = exact_field(err.path(), &reason, text);
         let location = err
             .inner()
             .span()
@@ -138,6 +137,106 @@ pub fn load_toml<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
     let text = std::fs::read_to_string(path)
         .map_err(|err| ConfigError::new(&file, "", format!("cannot read file: {err}")))?;
     parse_toml(&file, &text)
+}
+
+/// The dotted path of the field an error is about.
+///
+/// serde_path_to_error follows the document down to the innermost value that serde was
+/// deserializing when it failed. Inside an internally tagged enum (`kind = "..."`: scenario
+/// signals and disturbances, fault-plan entries) serde first buffers the whole table, so the
+/// path stops at the table (`fault[0]`) while the message is about one of its keys. This
+/// completes the path: with the key the message names (`unknown field `x``, `missing field
+/// `x``), or with the one value in that table the message describes (`invalid type: string
+/// "soon"`), when exactly one matches.
+fn exact_field(path: &serde_path_to_error::Path, reason: &str, text: &str) -> String {
+    let field = path.to_string();
+    let field = if field == "." { String::new() } else { field };
+    let last_key = path.iter().next_back().and_then(|segment| match segment {
+        serde_path_to_error::Segment::Map { key } => Some(key.as_str()),
+        _ => None,
+    });
+    for prefix in ["unknown field `", "missing field `"] {
+        if let Some(key) = backquoted_after(reason, prefix) {
+            if last_key == Some(key) {
+                return field;
+            }
+            return join_field(&field, &format!(".{key}"));
+        }
+    }
+    let Some(unexpected) = ["invalid type: ", "invalid value: "]
+        .iter()
+        .find_map(|prefix| reason.strip_prefix(prefix))
+        .and_then(|rest| rest.split_once(", expected"))
+        .map(|(unexpected, _)| unexpected)
+    else {
+        return field;
+    };
+    let Ok(document) = text.parse::<toml::Table>() else {
+        return field;
+    };
+    let mut node = toml::Value::Table(document);
+    for segment in path.iter() {
+        let next = match (segment, &node) {
+            (serde_path_to_error::Segment::Map { key }, toml::Value::Table(t)) => t.get(key),
+            (serde_path_to_error::Segment::Seq { index }, toml::Value::Array(a)) => a.get(*index),
+            _ => None,
+        };
+        match next {
+            Some(value) => node = value.clone(),
+            None => return field,
+        }
+    }
+    if !matches!(node, toml::Value::Table(_) | toml::Value::Array(_)) {
+        return field;
+    }
+    let mut found = Vec::new();
+    leaves_described_as(&node, unexpected, String::new(), &mut found);
+    match found.as_slice() {
+        [only] => join_field(&field, only),
+        _ => field,
+    }
+}
+
+/// The text between `prefix` and the next backquote.
+fn backquoted_after<'a>(reason: &'a str, prefix: &str) -> Option<&'a str> {
+    let rest = &reason[reason.find(prefix)? + prefix.len()..];
+    rest.split_once('`').map(|(key, _)| key)
+}
+
+/// `field` followed by `suffix` (`.key` or `[i]...`), without a leading dot at the top level.
+fn join_field(field: &str, suffix: &str) -> String {
+    if field.is_empty() {
+        suffix.trim_start_matches('.').to_string()
+    } else {
+        format!("{field}{suffix}")
+    }
+}
+
+/// The sub-paths of the scalar values under `node` that serde describes as `unexpected`.
+fn leaves_described_as(node: &toml::Value, unexpected: &str, at: String, found: &mut Vec<String>) {
+    use serde::de::Unexpected;
+    let described = match node {
+        toml::Value::Table(table) => {
+            for (key, value) in table {
+                leaves_described_as(value, unexpected, format!("{at}.{key}"), found);
+            }
+            return;
+        }
+        toml::Value::Array(array) => {
+            for (i, value) in array.iter().enumerate() {
+                leaves_described_as(value, unexpected, format!("{at}[{i}]"), found);
+            }
+            return;
+        }
+        toml::Value::String(s) => Unexpected::Str(s).to_string(),
+        toml::Value::Integer(i) => Unexpected::Signed(*i).to_string(),
+        toml::Value::Float(f) => Unexpected::Float(*f).to_string(),
+        toml::Value::Boolean(b) => Unexpected::Bool(*b).to_string(),
+        toml::Value::Datetime(_) => return,
+    };
+    if described == unexpected {
+        found.push(at);
+    }
 }
 
 fn first_line(message: &str) -> String {
@@ -179,6 +278,56 @@ mod tests {
     fn unknown_key_is_named() {
         let err = parse_toml::<Outer>("f.toml", "[inner]\nvalue = 1.0\nvalu = 2.0\n").unwrap_err();
         assert!(err.to_string().contains("valu"), "{err}");
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+    #[allow(dead_code)]
+    enum Tagged {
+        Pulse { at_s: f64, value: [f64; 2] },
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct List {
+        entry: Vec<Tagged>,
+    }
+
+    #[test]
+    fn errors_inside_tagged_enums_name_the_key() {
+        let field = |text: &str| parse_toml::<List>("f.toml", text).unwrap_err().field;
+        let entry = "[[entry]]\nkind = \"pulse\"\n";
+        assert_eq!(
+            field(&format!("{entry}at_s = \"soon\"\nvalue = [1.0, 2.0]\n")),
+            "entry[0].at_s"
+        );
+        assert_eq!(
+            field(&format!("{entry}at_s = 1.0\nvalue = [1.0, true]\n")),
+            "entry[0].value[1]"
+        );
+        assert_eq!(
+            field(&format!(
+                "{entry}at_s = 1.0\nvalue = [1.0, 2.0]\nwidth = 3\n"
+            )),
+            "entry[0].width"
+        );
+        assert_eq!(
+            field(&format!("{entry}value = [1.0, 2.0]\n")),
+            "entry[0].at_s"
+        );
+        // Two values fit the description: the path stays at the table.
+        assert_eq!(
+            field(&format!("{entry}at_s = \"x\"\nvalue = [1.0, \"x\"]\n")),
+            "entry[0]"
+        );
+    }
+
+    #[test]
+    fn a_missing_top_level_key_is_named() {
+        let err = parse_toml::<Inner>("f.toml", "").unwrap_err();
+        assert_eq!(err.field, "value");
+        assert!(err.reason.contains("missing field"), "{err}");
     }
 
     #[test]

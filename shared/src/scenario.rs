@@ -7,6 +7,7 @@ use crate::config::{
     load_toml, parse_toml, require_finite, require_non_negative, require_positive, ConfigError,
     FieldError,
 };
+use crate::faults::{sort_by_time, validate_faults, Fault};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -321,6 +322,9 @@ pub struct Scenario {
     pub plant: PlantOptions,
     #[serde(default)]
     pub disturbance: Vec<DisturbanceSpec>,
+    /// Faults injected during the run (see [`crate::faults`]), in time order once validated.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub fault: Vec<Fault>,
 }
 
 fn default_dt() -> f64 {
@@ -330,8 +334,9 @@ fn default_dt() -> f64 {
 impl Scenario {
     /// Parses and validates a scenario; `file` names it in errors.
     pub fn parse(file: &str, text: &str) -> Result<Self, ConfigError> {
-        let scenario: Scenario = parse_toml(file, text)?;
+        let mut scenario: Scenario = parse_toml(file, text)?;
         scenario.validate().map_err(|e| e.in_file(file))?;
+        sort_by_time(&mut scenario.fault);
         Ok(scenario)
     }
 
@@ -342,10 +347,11 @@ impl Scenario {
         }
         let path = Path::new(name_or_path);
         if path.exists() || name_or_path.ends_with(".toml") || name_or_path.contains('/') {
-            let scenario: Scenario = load_toml(path)?;
+            let mut scenario: Scenario = load_toml(path)?;
             scenario
                 .validate()
                 .map_err(|e| e.in_file(path.display().to_string()))?;
+            sort_by_time(&mut scenario.fault);
             return Ok(scenario);
         }
         let names: Vec<&str> = BUILTIN_SCENARIOS.iter().map(|(n, _)| *n).collect();
@@ -389,7 +395,18 @@ impl Scenario {
             d.validate(self.duration_s)
                 .map_err(|e| e.within(&format!("disturbance[{i}]")))?;
         }
-        Ok(())
+        validate_faults(&self.fault, self.duration_s)
+    }
+
+    /// The faults that act on the physics (what the plant and `tuner sim` inject).
+    pub fn physics_faults(&self) -> impl Iterator<Item = &Fault> {
+        self.fault.iter().filter(|f| f.is_physics())
+    }
+
+    /// Adds a plan's faults to the scenario's own, keeping them in time order.
+    pub fn add_faults(&mut self, faults: &[Fault]) {
+        self.fault.extend_from_slice(faults);
+        sort_by_time(&mut self.fault);
     }
 }
 
@@ -417,6 +434,21 @@ mod tests {
         for (name, _) in BUILTIN_SCENARIOS {
             assert_eq!(Scenario::resolve(name).unwrap().name, name);
         }
+    }
+
+    #[test]
+    fn a_scenario_carries_its_own_fault_plan_in_time_order() {
+        let text = format!(
+            "{}\n[[fault]]\nat_s = 3.0\nkind = \"kill-controller\"\n\n[[fault]]\nat_s = 1.0\nkind = \"sensor-bias\"\nvalue = [0.1, 0.0]\n",
+            BUILTIN_SCENARIOS[2].1
+        );
+        let s = Scenario::parse("s.toml", &text).unwrap();
+        assert_eq!(s.fault.len(), 2);
+        assert_eq!(s.fault[0].name(), "sensor-bias");
+        assert_eq!(s.physics_faults().count(), 1);
+        // Written back (the supervisor hands the plant its scenario as a file) it reads the same.
+        let again = Scenario::parse("again.toml", &toml::to_string(&s).unwrap()).unwrap();
+        assert_eq!(again, s);
     }
 
     #[test]
@@ -458,6 +490,10 @@ mod tests {
             (
                 format!("{base}\n[[disturbance]]\nkind = \"impulse\"\nat_s = 1.0\nduration_s = 0.0\nvalue = [1.0, 0.0]\n"),
                 "disturbance[0].duration_s",
+            ),
+            (
+                format!("{base}\n[[fault]]\nkind = \"drop-torque\"\nat_s = 10.0\nduration_s = 0.1\n"),
+                "fault[0].at_s",
             ),
         ];
         for (text, field) in cases {

@@ -117,7 +117,7 @@ pub struct UnknownDiscriminant {
 /// One plant state, published once per cycle on `state`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("clmr::wire::StateSample::v1")]
+#[type_name("clmr::wire::StateSample::v2")]
 pub struct StateSample {
     /// Per-publisher sequence number, +1 per sample; a reader counts gaps with it.
     pub seq: u64,
@@ -130,6 +130,8 @@ pub struct StateSample {
     pub q: [f64; 5],
     /// Input velocities `[v, psi_dot]`.
     pub v: [f64; 2],
+    /// The velocities the sensors report, which the controller uses (`v` plus any sensor fault).
+    pub sensed_v: [f64; 2],
     /// Disturbance applied at `t_s`.
     pub d: [f64; 2],
     /// CLOCK_MONOTONIC ns just before sending.
@@ -284,8 +286,12 @@ pub enum EventKind {
     Diverged = 41,
     /// A cycle deadline was missed (`values[0]` = missed cycles this time).
     DeadlineMiss = 50,
-    /// Any other fault (injected or detected); `text` says what.
+    /// A fault was injected (`text` names its kind; `values[0]` = its at_s), or any other fault.
     Fault = 60,
+    /// An injected fault's effect was seen (`values` = [at_s, detected_after_ms, 0, 0]).
+    FaultDetected = 61,
+    /// The stack recovered from a fault (`values` = [at_s, detected_after_ms, recovered_after_ms, 0]).
+    FaultRecovered = 62,
 }
 
 impl EventKind {
@@ -318,6 +324,8 @@ impl TryFrom<u32> for EventKind {
             41 => EventKind::Diverged,
             50 => EventKind::DeadlineMiss,
             60 => EventKind::Fault,
+            61 => EventKind::FaultDetected,
+            62 => EventKind::FaultRecovered,
             v => {
                 return Err(UnknownDiscriminant {
                     type_name: "EventKind",
@@ -482,9 +490,10 @@ mod tests {
     /// The layouts are a contract with every other process (and any other language): freeze them.
     #[test]
     fn layouts_are_frozen() {
-        assert_eq!(size_of::<StateSample>(), 128);
-        assert_eq!(offset_of!(StateSample, publish_ns), 96);
-        assert_eq!(offset_of!(StateSample, flags), 120);
+        assert_eq!(size_of::<StateSample>(), 144);
+        assert_eq!(offset_of!(StateSample, sensed_v), 80);
+        assert_eq!(offset_of!(StateSample, publish_ns), 112);
+        assert_eq!(offset_of!(StateSample, flags), 136);
         assert_eq!(size_of::<TorqueSample>(), 136);
         assert_eq!(offset_of!(TorqueSample, compute_ns), 128);
         assert_eq!(size_of::<GainSample>(), 64);
@@ -507,7 +516,7 @@ mod tests {
         unsafe {
             assert_eq!(
                 <StateSample as Z>::type_name(),
-                "clmr::wire::StateSample::v1"
+                "clmr::wire::StateSample::v2"
             );
             assert_eq!(
                 <TorqueSample as Z>::type_name(),
@@ -537,6 +546,8 @@ mod tests {
             EventKind::Diverged,
             EventKind::DeadlineMiss,
             EventKind::Fault,
+            EventKind::FaultDetected,
+            EventKind::FaultRecovered,
         ] {
             assert_eq!(EventKind::try_from(k as u32), Ok(k));
         }

@@ -619,6 +619,8 @@ impl Json {
         }
         self.num("v", s.v[0]);
         self.num("psi_dot", s.v[1]);
+        self.num("sensed_v", s.sensed_v[0]);
+        self.num("sensed_psi_dot", s.sensed_v[1]);
         self.num("d1", s.d[0]);
         self.num("d2", s.d[1]);
         self.uint("publish_ns", s.publish_ns);
@@ -792,6 +794,12 @@ const TOPIC_DEFS: [TopicDef; 5] = [
             field("phi", Number, "wheel rotation angle (rad)"),
             field("v", Number, "forward velocity (m/s)"),
             field("psi_dot", Number, "steering velocity (rad/s)"),
+            field("sensed_v", Number, "forward velocity as sensed (m/s)"),
+            field(
+                "sensed_psi_dot",
+                Number,
+                "steering velocity as sensed (rad/s)",
+            ),
             field("d1", Number, "disturbance, v"),
             field("d2", Number, "disturbance, psi_dot"),
             field("publish_ns", Integer, PUBLISH_DOC),

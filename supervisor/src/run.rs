@@ -12,7 +12,7 @@ use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use plant::process::Mode;
-use shared::faults::{Fault, FaultPlan};
+use shared::faults::{Fault, FaultMonitor, FaultTransition};
 use shared::ipc::{self, CallbackProgression, Role, RunId, SupervisorPorts, Turn};
 use shared::report::{
     FaultRecord, GainSetUse, LoopAllocations, RealtimeGranted, SampleCounts, Timing,
@@ -55,9 +55,6 @@ pub struct SupervisorRunArgs {
     /// Do not record run.mcap (to measure what recording costs).
     #[arg(long)]
     pub no_mcap: bool,
-    /// A fault plan (TOML `[[fault]]` entries: kill-controller, hang-controller, kill-plant).
-    #[arg(long)]
-    pub faults: Option<PathBuf>,
     /// How often a controller that dies mid-run is restarted.
     #[arg(long, default_value_t = 3)]
     pub max_restarts: u32,
@@ -104,10 +101,15 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
         .run
         .resolve_scheduled(&args.scheduler, SchedulerKind::Fuzzy)?;
     let fuzzy = matches!(schedule, GainSchedule::Fuzzy(_));
-    let plan = match &args.faults {
-        Some(path) => FaultPlan::load(path, resolved.scenario.duration_s)?,
-        None => FaultPlan::default(),
-    };
+    // The plant takes the physics faults from the scenario it is given; these are the ones
+    // the supervisor injects with signals.
+    let process_faults: Vec<Fault> = resolved
+        .scenario
+        .fault
+        .iter()
+        .filter(|f| !f.is_physics())
+        .copied()
+        .collect();
     let run_id = RunId::generate();
     let dir = run_directory(
         args.out.as_deref(),
@@ -245,7 +247,7 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
     let policy = WatchPolicy {
         wake_per_state: fuzzy,
         restart,
-        faults: plan.fault,
+        faults: process_faults,
     };
     let end = watch(
         &node,
@@ -308,7 +310,7 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
         metrics,
         timing: Some(timing),
         samples: Some(samples),
-        faults: collector.faults.clone(),
+        faults: collector.fault_records(),
         gain_sets: collector.gain_sets.clone(),
     };
     let files = write_run(
@@ -324,6 +326,7 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
         collector.write_latency_plot(&dir.join("latency.png"))?;
     }
     print_summary(&report);
+    tuner::cli::print_faults(&report.faults);
     print_timing(&report);
     println!("run folder: {}", files.dir.display());
     if report.outcome.status != Status::Completed {
@@ -429,13 +432,6 @@ fn watch(
         {
             next_fault += 1;
             collector.inject(fault);
-            let text = format!("fault injected: {}", fault.name());
-            ports.events.send(EventSample::new(
-                EventKind::Fault,
-                Role::Supervisor as i32,
-                collector.sim_time(),
-                &text,
-            ))?;
             match *fault {
                 Fault::KillController { .. } => controller.signal(libc::SIGKILL),
                 Fault::HangController { duration_s, .. } => {
@@ -443,7 +439,10 @@ fn watch(
                     resume_at = Some(now + Duration::from_secs_f64(duration_s));
                 }
                 Fault::KillPlant { .. } => plant.signal(libc::SIGKILL),
+                // The plant injects physics faults itself; the plan given here has none.
+                _ => {}
             }
+            collector.send_announcements(ports)?;
         }
         if resume_at.is_some_and(|at| now >= at) {
             resume_at = None;
@@ -457,6 +456,8 @@ fn watch(
             if let Some((i, injected, "kill-plant")) = collector.injected {
                 collector.faults[i].detected_after_ms =
                     Some(injected.elapsed().as_secs_f64() * 1e3);
+                collector.announce(FaultTransition::Detected, i);
+                collector.send_announcements(ports)?;
             }
             return Ok(WatchEnd::PlantDied(format!(
                 "the plant exited without a final sample ({status})"
@@ -489,9 +490,13 @@ fn watch(
                 pending_restart = None;
                 restarts += 1;
                 *controller = ChildProcess::spawn("controller", &restart.program, &restart.args)?;
-                collector.note(format_args!(
-                    "controller restarted (pid {})",
-                    controller.pid()
+                let text = format!("controller restarted (pid {})", controller.pid());
+                collector.note(format_args!("{text}"));
+                collector.outbox.push(EventSample::new(
+                    EventKind::Fault,
+                    Role::Supervisor as i32,
+                    collector.sim_time(),
+                    &text,
                 ));
                 let mut info = restart.info.clone();
                 info.controller_pid = controller.pid();
@@ -540,7 +545,7 @@ fn drain(ports: &SupervisorPorts, c: &mut Collector) -> anyhow::Result<()> {
     ports.torque.drain(|t| c.on_torque(t))?;
     ports.events_in.drain(|e| c.on_event(e))?;
     ports.gains_in.drain(|g| c.record(Record::Gains(g)))?;
-    Ok(())
+    c.send_announcements(ports)
 }
 
 /// Everything the supervisor keeps of a run.
@@ -564,7 +569,12 @@ struct Collector {
     last_torque_at: Instant,
     /// What the children report of their real-time settings (their Started events).
     children_realtime: Vec<String>,
+    /// The process faults (injected by signals, or seen: a controller that exited).
     faults: Vec<FaultRecord>,
+    /// The physics faults, watched in simulated time exactly as `tuner sim` does.
+    monitor: FaultMonitor,
+    /// Fault events to publish on /events after the current drain.
+    outbox: Vec<EventSample>,
     /// The fault awaiting recovery: its index and the last sign of life before it.
     open_fault: Option<(usize, Instant)>,
     /// The injected fault awaiting detection: index, when, kind.
@@ -610,6 +620,8 @@ impl Collector {
             last_torque_at: Instant::now(),
             children_realtime: Vec::new(),
             faults: Vec::new(),
+            monitor: tuner::simulation::fault_monitor_for(&resolved.scenario),
+            outbox: Vec::new(),
             open_fault: None,
             injected: None,
             last_timing_step: 0,
@@ -639,9 +651,17 @@ impl Collector {
         // e_k exactly as the controller computes it, so lockstep equals offline to the bit.
         let scenario = &self.resolved.scenario;
         let v_d = scenario.reference.value(s.step as f64 * scenario.dt_s);
+        if !self.monitor.is_empty() {
+            let e_true = tuner::simulation::true_error(v_d, s.v);
+            let outbox = &mut self.outbox;
+            self.monitor
+                .observe(s.t_s, e_true, s.failsafe != 0, |transition, record| {
+                    outbox.push(fault_event(transition, record, s.t_s));
+                });
+        }
         let scheduled = self
             .schedule
-            .next_gains([v_d[0] - s.v[0], v_d[1] - s.v[1]])
+            .next_gains([v_d[0] - s.sensed_v[0], v_d[1] - s.sensed_v[1]])
             .map(|g| GainSample {
                 gains: g.to_array(),
                 bumpless: 0,
@@ -689,6 +709,7 @@ impl Collector {
         if let Some((i, since)) = self.open_fault.take() {
             // The first torque after a fault: control is back.
             self.faults[i].recovered_after_ms = Some(now.duration_since(since).as_secs_f64() * 1e3);
+            self.announce(FaultTransition::Recovered, i);
         }
         self.last_torque_at = now;
         self.latency
@@ -727,6 +748,7 @@ impl Collector {
                     self.injected = None;
                     self.faults[i].detected_after_ms = Some(injected.elapsed().as_secs_f64() * 1e3);
                     self.open_fault = Some((i, injected));
+                    self.announce(FaultTransition::Detected, i);
                 }
                 self.note(format_args!("t = {:.3} s: {}", e.t_s, e.text()));
             }
@@ -745,6 +767,7 @@ impl Collector {
                 self.faults[i].detected_after_ms =
                     Some(detected.duration_since(injected).as_secs_f64() * 1e3);
                 self.open_fault = Some((i, injected));
+                self.announce(FaultTransition::Detected, i);
                 return;
             }
             self.injected = Some((i, injected, name));
@@ -757,6 +780,28 @@ impl Collector {
             recovered_after_ms: None,
         });
         self.open_fault = Some((self.faults.len() - 1, self.last_torque_at));
+        self.announce(FaultTransition::Detected, self.faults.len() - 1);
+    }
+
+    /// Queues the /events message for a transition of process fault `i`.
+    fn announce(&mut self, transition: FaultTransition, i: usize) {
+        let event = fault_event(transition, &self.faults[i], self.sim_time());
+        self.outbox.push(event);
+    }
+
+    fn send_announcements(&mut self, ports: &SupervisorPorts) -> anyhow::Result<()> {
+        for event in self.outbox.drain(..) {
+            ports.events.send(event)?;
+        }
+        Ok(())
+    }
+
+    /// report.json's `faults`: process and physics faults, in time order.
+    fn fault_records(&self) -> Vec<FaultRecord> {
+        let mut all = self.faults.clone();
+        all.extend_from_slice(self.monitor.records());
+        all.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
+        all
     }
 
     fn sim_time(&self) -> f64 {
@@ -772,6 +817,7 @@ impl Collector {
             recovered_after_ms: None,
         });
         self.injected = Some((self.faults.len() - 1, Instant::now(), fault.name()));
+        self.announce(FaultTransition::Injected, self.faults.len() - 1);
     }
 
     fn outcome(&self, end: &WatchEnd) -> Outcome {
@@ -843,6 +889,7 @@ impl Collector {
                 step: s.step,
                 t_s: s.t_s,
                 state: plant::RobotState { q: s.q, v: s.v },
+                sensed_v: s.sensed_v,
                 d: s.d,
             };
             let out = controller::ControlOutput {
@@ -917,6 +964,28 @@ impl Collector {
         )
         .with_context(|| format!("cannot write {}", path.display()))
     }
+}
+
+/// The /events message for a fault's transition (`values`: at_s, detected and recovered ms).
+fn fault_event(transition: FaultTransition, record: &FaultRecord, t_s: f64) -> EventSample {
+    let kind = match transition {
+        FaultTransition::Injected => EventKind::Fault,
+        FaultTransition::Detected => EventKind::FaultDetected,
+        FaultTransition::Recovered => EventKind::FaultRecovered,
+    };
+    let mut event = EventSample::with_args(
+        kind,
+        Role::Supervisor as i32,
+        t_s,
+        format_args!("fault {}: {} (at {:.3} s)", transition.name(), record.kind, record.at_s),
+    );
+    event.values = [
+        record.at_s,
+        record.detected_after_ms.unwrap_or(0.0),
+        record.recovered_after_ms.unwrap_or(0.0),
+        0.0,
+    ];
+    event
 }
 
 fn print_timing(report: &Report) {

@@ -56,6 +56,12 @@ pub struct RunArgs {
     /// Override the scenario's horizon (s).
     #[arg(long)]
     pub duration: Option<f64>,
+    /// A fault plan (TOML `[[fault]]` entries), added to the scenario's own faults. Offline
+    /// runs take its physics faults (disturbance, sensor-noise, sensor-bias, torque-saturation,
+    /// torque-deadband, drop-torque, delay-torque); the supervisor also its process faults
+    /// (kill-controller, hang-controller, kill-plant).
+    #[arg(long)]
+    pub faults: Option<PathBuf>,
 }
 
 /// The inputs of a run, resolved and validated.
@@ -93,6 +99,14 @@ pub fn resolve_scenario(
             ));
         }
         scenario.duration_s = duration;
+        // The scenario's own faults must still fall inside the shortened horizon.
+        shared::faults::validate_faults(&scenario.fault, duration).map_err(|e| {
+            ConfigError::new(
+                name_or_path,
+                e.field,
+                format!("{} (with --duration {duration})", e.reason),
+            )
+        })?;
     }
     Ok(scenario)
 }
@@ -105,7 +119,11 @@ impl RunArgs {
 
     /// Loads and validates everything before anything starts; errors name the file and field.
     pub fn resolve(&self) -> Result<ResolvedRun, ConfigError> {
-        let scenario = resolve_scenario(&self.scenario, self.duration)?;
+        let mut scenario = resolve_scenario(&self.scenario, self.duration)?;
+        if let Some(path) = &self.faults {
+            let plan = shared::faults::FaultPlan::load(path, scenario.duration_s)?;
+            scenario.add_faults(&plan.fault);
+        }
         let (gains, gain_source) = match (&self.gains, &self.gains_file) {
             (Some(list), _) => (
                 GainSet::parse_list(list).map_err(|e| {
@@ -344,10 +362,24 @@ fn sim(args: SimArgs) -> anyhow::Result<i32> {
         GainSchedule::Fixed => format!("sim-{}", resolved.scenario.name),
         GainSchedule::Fuzzy(_) => format!("sim-{}-fuzzy", resolved.scenario.name),
     };
+    let process_faults: Vec<&str> = resolved
+        .scenario
+        .fault
+        .iter()
+        .filter(|f| !f.is_physics())
+        .map(|f| f.name())
+        .collect();
+    if !process_faults.is_empty() {
+        tracing::warn!(
+            "offline runs have no processes to fault: {} left out (run them with `supervisor run`)",
+            process_faults.join(", ")
+        );
+    }
     let dir = run_directory(args.out.as_deref(), &label)?;
     let run = simulate(&setup)?;
     let mut report = offline_report(&resolved, run.outcome.clone(), run.metrics, run.cycles);
     report.scheduler = scheduler.to_string();
+    report.faults = run.faults.clone();
     report
         .gain_sets
         .extend(setup.schedule.scheduled_use(&resolved.scenario));
@@ -362,6 +394,7 @@ fn sim(args: SimArgs) -> anyhow::Result<i32> {
     )
     .context("writing the run's files")?;
     print_summary(&report);
+    print_faults(&report.faults);
     if let GainSchedule::Fuzzy(_) = setup.schedule {
         println!(
             "fuzzy scheduler: {} gain sets applied, {} refused (the trace's k1,k2,t1,t2 hold each cycle's gains)",
@@ -373,6 +406,20 @@ fn sim(args: SimArgs) -> anyhow::Result<i32> {
         eprintln!("error: {}", report.outcome.message);
     }
     Ok(report.outcome.status.exit_code())
+}
+
+/// One line per fault of the run: when it struck, was detected and recovered.
+pub fn print_faults(faults: &[shared::report::FaultRecord]) {
+    let ms = |v: Option<f64>| v.map(|v| format!("{v:.1} ms")).unwrap_or_else(|| "—".into());
+    for f in faults {
+        println!(
+            "fault {:<18} at {:>7.3} s: detected after {:>10}, recovered after {:>10}",
+            f.kind,
+            f.at_s,
+            ms(f.detected_after_ms),
+            ms(f.recovered_after_ms)
+        );
+    }
 }
 
 /// The short table printed after every run.

@@ -10,7 +10,9 @@
 
 use crate::schedule::GainSchedule;
 use controller::{Controller, LawKind};
-use plant::{Plant, PlantStop};
+use plant::{FailSafe, Plant, PlantStop, DEFAULT_FAILSAFE_AFTER};
+use shared::faults::FaultMonitor;
+use shared::report::FaultRecord;
 use shared::{
     FieldError, GainSet, Metrics, MetricsAccumulator, Outcome, Scenario, Status, TraceRow,
 };
@@ -57,6 +59,8 @@ pub struct SimulationRun {
     pub cycles: u64,
     pub trace: Vec<TraceRow>,
     pub gain_updates: GainUpdates,
+    /// The scenario's physics faults: when each was detected and recovered (simulated time).
+    pub faults: Vec<FaultRecord>,
 }
 
 /// Whether a run goes on after a cycle; see [`simulate_while`].
@@ -125,6 +129,9 @@ pub fn simulate_while(
     };
     let mut updates = GainUpdates::default();
     let mut scheduled: Option<GainSet> = None;
+    // The plant process's fail-safe and the supervisor's fault monitor, cycle for cycle.
+    let mut failsafe = FailSafe::new(DEFAULT_FAILSAFE_AFTER);
+    let mut monitor = fault_monitor_for(scenario);
     for k in 0..cycles {
         // The set chosen from the previous cycle's errors, at this cycle's start.
         if let Some(gains) = scheduled.take() {
@@ -134,7 +141,7 @@ pub fn simulate_while(
             }
         }
         let sample = plant.sample();
-        let out = controller.compute(sample.step, &sample.state);
+        let out = controller.compute(sample.step, &sample.sensed());
         if !out.is_finite() {
             outcome = Outcome {
                 status: Status::Diverged,
@@ -151,7 +158,16 @@ pub fn simulate_while(
             trace.push(trace_row(&sample, &out));
         }
         scheduled = setup.schedule.next_gains(out.e);
-        if let Err(stop) = plant.step(out.tau) {
+        if !monitor.is_empty() {
+            let e_true = true_error(out.v_d, sample.state.v);
+            monitor.observe(sample.t_s, e_true, failsafe.is_active(), |_, _| {});
+        }
+        if plant.torque_lost() {
+            failsafe.missing();
+        } else {
+            failsafe.fresh(out.tau);
+        }
+        if let Err(stop) = plant.step(failsafe.torque(&plant)) {
             outcome = stop_outcome(&stop);
             break;
         }
@@ -171,7 +187,19 @@ pub fn simulate_while(
         cycles: plant.step_index(),
         trace,
         gain_updates: updates,
+        faults: monitor.records().to_vec(),
     })
+}
+
+/// The monitor of a scenario's physics faults, its band from the reference's scale.
+pub fn fault_monitor_for(scenario: &Scenario) -> FaultMonitor {
+    FaultMonitor::new(&scenario.fault, scenario.reference.scale())
+}
+
+/// V_d − V with the true velocities (the controller's `e` uses the sensed ones).
+#[inline]
+pub fn true_error(v_d: [f64; 2], v: [f64; 2]) -> [f64; 2] {
+    [v_d[0] - v[0], v_d[1] - v[1]]
 }
 
 /// The report outcome for a plant that refused to go on.
