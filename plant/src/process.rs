@@ -73,6 +73,9 @@ pub struct PlantArgs {
     pub cpu: Option<usize>,
 }
 
+/// Lockstep: how long the plant waits for an answer before it sends its state again.
+const LOCKSTEP_RESEND: Duration = Duration::from_millis(500);
+
 /// What the loop ended with.
 enum End {
     Completed,
@@ -325,8 +328,13 @@ impl PlantLoop {
     }
 
     /// Lockstep: waits for the answer to the last state; `None` on timeout or termination.
+    /// A controller restarted meanwhile never saw that state: it goes out again (same step, next
+    /// seq) every [`LOCKSTEP_RESEND`], long after any VM stall would have delivered an answer.
     fn await_torque(&mut self, node: &ipc::StackNode) -> anyhow::Result<Option<TorqueSample>> {
-        let deadline = monotonic_ns() + self.torque_timeout.as_nanos() as u64;
+        let start = monotonic_ns();
+        let deadline = start + self.torque_timeout.as_nanos() as u64;
+        let resend = LOCKSTEP_RESEND.as_nanos() as u64;
+        let mut resend_at = start + resend;
         loop {
             if let Some(t) = self.fresh_torque()? {
                 return Ok(Some(t));
@@ -335,7 +343,11 @@ impl PlantLoop {
             if now >= deadline || ipc::termination_requested(node) {
                 return Ok(None);
             }
-            let wait = Duration::from_nanos((deadline - now).min(50_000_000));
+            if now >= resend_at {
+                resend_at = now + resend;
+                self.publish(0, self.lateness_ns)?;
+            }
+            let wait = Duration::from_nanos((deadline.min(resend_at) - now).clamp(1, 50_000_000));
             // An interrupted wait (a signal) is fine: the loop re-checks termination.
             let _ = self.ports.torque.listener().timed_wait(|_| {}, wait);
         }

@@ -490,8 +490,8 @@ fn watch(
                 pending_restart = None;
                 restarts += 1;
                 *controller = ChildProcess::spawn("controller", &restart.program, &restart.args)?;
+                // Logged when it comes back on /events, like every fault event.
                 let text = format!("controller restarted (pid {})", controller.pid());
-                collector.note(format_args!("{text}"));
                 collector.outbox.push(EventSample::new(
                     EventKind::Fault,
                     Role::Supervisor as i32,

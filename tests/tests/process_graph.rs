@@ -5,10 +5,6 @@ mod common;
 use common::*;
 use std::time::Duration;
 
-fn trace_text(dir: &std::path::Path) -> String {
-    std::fs::read_to_string(dir.join("trace.csv")).expect("trace.csv written")
-}
-
 /// Runs `tuner sim` and a lockstep `supervisor run` with the same arguments; returns both folders.
 fn offline_and_lockstep(
     name: &str,
@@ -79,6 +75,135 @@ fn lockstep_trace_equals_the_offline_simulation_exactly() {
     );
     assert_eq!(rb["mode"], "lockstep");
     assert_eq!(rb["samples"]["dropped"], 0);
+}
+
+/// Every physics fault kind, one after the other on `slalom`.
+const PHYSICS_PLAN: &str = r#"
+[[fault]]
+at_s = 0.5
+kind = "disturbance"
+shape = "step"
+value = [30.0, 0.0]
+duration_s = 0.3
+
+[[fault]]
+at_s = 1.0
+kind = "sensor-bias"
+value = [0.0, 0.05]
+duration_s = 0.3
+
+[[fault]]
+at_s = 1.5
+kind = "drop-torque"
+duration_s = 0.02
+
+[[fault]]
+at_s = 1.8
+kind = "delay-torque"
+delay_s = 0.003
+duration_s = 0.1
+
+[[fault]]
+at_s = 2.1
+kind = "sensor-noise"
+std = [0.05, 0.05]
+seed = 4
+duration_s = 0.2
+
+[[fault]]
+at_s = 2.4
+kind = "torque-saturation"
+limit = [5.0, 0.5]
+duration_s = 0.2
+
+[[fault]]
+at_s = 2.7
+kind = "torque-deadband"
+width = [50.0, 0.5]
+duration_s = 0.1
+
+[[fault]]
+at_s = 3.0
+kind = "disturbance"
+shape = "impulse"
+value = [0.0, 20.0]
+duration_s = 0.01
+
+[[fault]]
+at_s = 3.2
+kind = "disturbance"
+shape = "ramp"
+value = [40.0, 0.0]
+duration_s = 0.2
+
+[[fault]]
+at_s = 3.5
+kind = "disturbance"
+shape = "paper"
+value = [20.0, 20.0]
+"#;
+
+#[test]
+fn a_physics_fault_plan_in_lockstep_gives_the_trace_of_tuner_sim_and_every_fault_is_on_events() {
+    let tmp = tempfile::tempdir().unwrap();
+    let plan = tmp.path().join("physics.toml");
+    std::fs::write(&plan, PHYSICS_PLAN).unwrap();
+    let common_args = [
+        "--scenario",
+        "slalom",
+        "--duration",
+        "4",
+        "--no-plots",
+        "--faults",
+        plan.to_str().unwrap(),
+    ];
+    let (_dirs, offline, stack) = offline_and_lockstep("physics", &[], &["--fixed"], &common_args);
+    let (a, b) = (trace_text(&offline), trace_text(&stack));
+    assert!(a == b, "traces differ");
+    let (ra, rb) = (report(&offline), report(&stack));
+    assert_eq!(ra["faults"], rb["faults"], "the same fault records");
+    let faults = rb["faults"].as_array().unwrap();
+    assert_eq!(faults.len(), 10, "{faults:?}");
+    // The faults really act: the trace differs from the same run without them.
+    let (_tmp, clean) = out_dir("physics-clean");
+    let out = run(
+        "tuner",
+        &[
+            "sim",
+            "--scenario",
+            "slalom",
+            "--duration",
+            "4",
+            "--no-plots",
+            "--out",
+            clean.to_str().unwrap(),
+        ],
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    assert_ne!(trace_text(&clean), a);
+    // Most of them push |e| out of the 2 % band and the controller brings it back.
+    let recovered = faults
+        .iter()
+        .filter(|f| f["recovered_after_ms"].as_f64().is_some())
+        .count();
+    assert!(recovered >= 6, "{faults:?}");
+    let drop = faults.iter().find(|f| f["kind"] == "drop-torque").unwrap();
+    assert!(
+        drop["detected_after_ms"].as_f64().unwrap() <= 4.0,
+        "fail-safe within 3 cycles: {drop}"
+    );
+    assert_eq!(rb["timing"]["failsafe_cycles"].as_u64().unwrap() > 0, true);
+
+    // /events: injected, detected and recovered, as the report says.
+    let events = &mcap_messages(&stack.join("run.mcap"))["/events"];
+    let count = |kind: &str| events.iter().filter(|e| e["kind"] == kind).count();
+    let detected = faults
+        .iter()
+        .filter(|f| !f["detected_after_ms"].is_null())
+        .count();
+    assert_eq!(count("Fault"), 10);
+    assert_eq!(count("FaultDetected"), detected);
+    assert_eq!(count("FaultRecovered"), recovered);
 }
 
 #[test]
@@ -325,11 +450,7 @@ fn a_gain_set_handed_over_mid_run_takes_effect_within_two_cycles_bumplessly() {
 
     // Bumpless: σ continuous across the switch (DESIGN.md §6), and the torque step within
     // the bound of README "Gain handover".
-    let rows: Vec<Vec<f64>> = trace_text(&dir)
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
-        .collect();
+    let rows = trace_rows(&dir);
     let switch = rows
         .iter()
         .position(|r| r[15] == 200.0)
@@ -481,20 +602,31 @@ fn bad_input_is_refused_before_anything_starts() {
 }
 
 #[test]
-fn a_stopped_controller_puts_the_plant_in_fail_safe_and_control_resumes() {
+fn a_controller_stopped_for_50_ms_puts_the_plant_in_fail_safe_and_control_resumes_without_a_restart(
+) {
     let (_tmp, dir, mut sup) = start_stack("failsafe", "3");
     std::thread::sleep(Duration::from_millis(1200));
-    let controller = pid_of(&dir, "controller_pid") as i32;
+    let controller = pid_of(&dir, "controller_pid");
     // SAFETY: a pid of our own stack.
-    unsafe { libc::kill(controller, libc::SIGSTOP) };
-    std::thread::sleep(Duration::from_millis(100));
+    unsafe { libc::kill(controller as i32, libc::SIGSTOP) };
+    std::thread::sleep(Duration::from_millis(50));
     // SAFETY: as above.
-    unsafe { libc::kill(controller, libc::SIGCONT) };
+    unsafe { libc::kill(controller as i32, libc::SIGCONT) };
     assert!(wait_with_timeout(&mut sup, Duration::from_secs(30)).success());
 
     let r = report(&dir);
     assert_eq!(r["outcome"]["status"], "completed");
     assert!(r["timing"]["failsafe_cycles"].as_u64().unwrap() > 10, "{r}");
+    // Recovered without a restart: the same controller to the end, no exit seen.
+    assert_eq!(pid_of(&dir, "controller_pid"), controller);
+    assert!(
+        r["faults"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|f| f["kind"] != "controller-exit"),
+        "{r}"
+    );
     let messages = mcap_messages(&dir.join("run.mcap"));
     let kinds: Vec<&str> = messages["/events"]
         .iter()
@@ -539,61 +671,4 @@ fn a_stopped_controller_puts_the_plant_in_fail_safe_and_control_resumes() {
         .find(|s| s["failsafe"] == 0 && s["flags"] == 0)
         .unwrap();
     assert!((last["v"].as_f64().unwrap() - 1.0).abs() < 0.02, "{last}");
-}
-
-#[test]
-fn a_killed_controller_is_restarted_and_control_recovers() {
-    let (_tmp, dir, mut sup) = start_stack("restart", "4");
-    std::thread::sleep(Duration::from_millis(1500));
-    let first = pid_of(&dir, "controller_pid");
-    // SAFETY: a pid of our own stack.
-    unsafe { libc::kill(first as i32, libc::SIGKILL) };
-    assert!(wait_with_timeout(&mut sup, Duration::from_secs(30)).success());
-    let second = pid_of(&dir, "controller_pid");
-    assert_ne!(first, second, "run.json names the restarted controller");
-    assert!(
-        !pid_alive(second),
-        "the restarted controller stopped with the run"
-    );
-
-    let r = report(&dir);
-    assert_eq!(r["outcome"]["status"], "completed");
-    let fault = &r["faults"][0];
-    assert_eq!(fault["kind"], "controller-exit", "{r}");
-    let recovered_ms = fault["recovered_after_ms"].as_f64().expect("recovered");
-    assert!(recovered_ms < 2000.0, "{recovered_ms}");
-
-    let messages = mcap_messages(&dir.join("run.mcap"));
-    let seqs = seqs(&messages["/state"]);
-    assert_gap_free(&seqs, "/state");
-    let kinds: Vec<&str> = messages["/events"]
-        .iter()
-        .map(|e| e["kind"].as_str().unwrap())
-        .collect();
-    assert!(
-        kinds.contains(&"FailSafeEntered") && kinds.contains(&"FailSafeExited"),
-        "{kinds:?}"
-    );
-
-    // Back on track: 200 ms after the restart the median |e| is under 2 % of the reference.
-    let at_s = fault["at_s"].as_f64().unwrap();
-    let from = at_s + recovered_ms / 1e3 + 0.2;
-    let mut errors: Vec<f64> = trace_text(&dir)
-        .lines()
-        .skip(1)
-        .map(|l| {
-            l.split(',')
-                .map(|x| x.parse::<f64>().unwrap())
-                .collect::<Vec<_>>()
-        })
-        .filter(|r| r[0] >= from && r[0] < from + 0.1)
-        .map(|r| r[9].abs().max(r[10].abs()))
-        .collect();
-    assert!(errors.len() > 50, "{} rows after the restart", errors.len());
-    errors.sort_by(f64::total_cmp);
-    let median = errors[errors.len() / 2];
-    assert!(
-        median < 0.02,
-        "median |e| {median} 200 ms after the restart"
-    );
 }

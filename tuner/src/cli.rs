@@ -99,8 +99,8 @@ pub fn resolve_scenario(
             ));
         }
         scenario.duration_s = duration;
-        // The scenario's own faults must still fall inside the shortened horizon.
-        shared::faults::validate_faults(&scenario.fault, duration).map_err(|e| {
+        // Its disturbances and faults must still fall inside the shortened horizon.
+        scenario.validate().map_err(|e| {
             ConfigError::new(
                 name_or_path,
                 e.field,

@@ -167,3 +167,17 @@ pub fn assert_gap_free(seqs: &[u64], what: &str) {
         "gap in {what} seq"
     );
 }
+
+pub fn trace_text(dir: &Path) -> String {
+    std::fs::read_to_string(dir.join("trace.csv")).expect("trace.csv written")
+}
+
+/// trace.csv's rows as numbers (columns as in TRACE_HEADER: t, x, y, θ, ψ, v, ψ̇, v_d, ψ̇_d,
+/// e_v, e_ψ̇, ...).
+pub fn trace_rows(dir: &Path) -> Vec<Vec<f64>> {
+    trace_text(dir)
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse::<f64>().unwrap()).collect())
+        .collect()
+}
