@@ -163,11 +163,15 @@ fn exact_field(path: &serde_path_to_error::Path, reason: &str, text: &str) -> St
             return join_field(&field, &format!(".{key}"));
         }
     }
+    // An unknown variant of a nested enum (`shape = "sine"`) is the string value that names it.
+    let variant = backquoted_after(reason, "unknown variant `")
+        .map(|v| serde::de::Unexpected::Str(v).to_string());
     let Some(unexpected) = ["invalid type: ", "invalid value: "]
         .iter()
         .find_map(|prefix| reason.strip_prefix(prefix))
         .and_then(|rest| rest.split_once(", expected"))
         .map(|(unexpected, _)| unexpected)
+        .or(variant.as_deref())
     else {
         return field;
     };
