@@ -292,3 +292,54 @@ fn a_bad_fault_plan_is_refused_before_anything_starts() {
     );
     assert!(!dir.exists(), "nothing started");
 }
+
+#[test]
+fn a_killed_plant_ends_the_run_aborted_with_everything_up_to_it_kept() {
+    let tmp = tempfile::tempdir().unwrap();
+    let plan = tmp.path().join("faults.toml");
+    std::fs::write(&plan, "[[fault]]\nat_s = 1.0\nkind = \"kill-plant\"\n").unwrap();
+    let dir = tmp.path().join("run");
+    let out = run(
+        "supervisor",
+        &[
+            "run",
+            "--fixed",
+            "--scenario",
+            "slalom",
+            "--duration",
+            "3",
+            "--no-plots",
+            "--faults",
+            plan.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out));
+    let r = report(&dir);
+    assert_eq!(r["outcome"]["status"], "aborted");
+    assert!(
+        r["outcome"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("without a final sample"),
+        "{r}"
+    );
+    let fault = &r["faults"][0];
+    assert_eq!(fault["kind"], "kill-plant");
+    assert!(fault["detected_after_ms"].as_f64().is_some(), "{fault}");
+    // The run has no plant to recover with: nothing claims it did.
+    assert!(fault["recovered_after_ms"].is_null(), "{fault}");
+    assert!(
+        !pid_alive(pid_of(&dir, "controller_pid")),
+        "controller left running"
+    );
+    // What ran is kept: a finished recording and a trace up to the kill.
+    assert!(has_summary(&dir.join("run.mcap")));
+    let messages = mcap_messages(&dir.join("run.mcap"));
+    assert_gap_free(&seqs(&messages["/state"]), "/state");
+    let rows = trace_rows(&dir);
+    let last_t = rows.last().expect("trace rows")[0];
+    assert!((0.9..1.5).contains(&last_t), "trace ends at {last_t}");
+    assert!(rows.iter().flatten().all(|x| x.is_finite()));
+}
