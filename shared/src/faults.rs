@@ -104,7 +104,10 @@ pub enum Fault {
         duration_s: Option<f64>,
     },
     /// Torque samples are lost: the plant holds its last torque, then brakes (fail-safe).
-    DropTorque { at_s: f64, duration_s: f64 },
+    DropTorque {
+        at_s: f64,
+        duration_s: f64,
+    },
     /// Torque samples arrive `delay_s` late: the plant applies the torque of `delay_s` ago.
     DelayTorque {
         at_s: f64,
@@ -193,7 +196,10 @@ impl Fault {
         };
         match *self {
             Fault::Disturbance {
-                shape, value, duration_s, ..
+                shape,
+                value,
+                duration_s,
+                ..
             } => {
                 pair("value", value, require_finite)?;
                 if shape == DisturbanceShape::Impulse && duration_s.is_none() {
@@ -346,9 +352,7 @@ impl FaultMonitor {
         failsafe: bool,
         mut on: impl FnMut(FaultTransition, &FaultRecord),
     ) {
-        let inside = !failsafe
-            && e[0].abs() <= self.band[0]
-            && e[1].abs() <= self.band[1];
+        let inside = !failsafe && e[0].abs() <= self.band[0] && e[1].abs() <= self.band[1];
         for i in 0..self.faults.len() {
             let at_s = self.faults[i].at_s();
             let after_ms = (t - at_s) * 1e3;
@@ -448,20 +452,51 @@ mod tests {
         assert!(plan.fault[1].active_at(9.0) && !plan.fault[1].active_at(1.9));
         assert!(!plan.fault[0].active_at(1.5));
         let cases = [
-            ("kind = \"sensor-noise\"\nstd = [0.1, -0.1]", "fault[0].std[1]", ">= 0"),
-            ("kind = \"sensor-bias\"\nvalue = [inf, 0.0]", "fault[0].value[0]", "finite"),
-            ("kind = \"torque-saturation\"\nlimit = [0.0, 1.0]", "fault[0].limit[0]", "> 0"),
-            ("kind = \"torque-deadband\"\nwidth = [nan, 1.0]", "fault[0].width[0]", "finite"),
-            ("kind = \"drop-torque\"\nduration_s = -0.1", "fault[0].duration_s", "> 0"),
-            ("kind = \"delay-torque\"\ndelay_s = 5.0\nduration_s = 1.0", "fault[0].delay_s", "at most"),
-            ("kind = \"disturbance\"\nshape = \"impulse\"\nvalue = [1.0, 0.0]", "fault[0].duration_s", "missing"),
+            (
+                "kind = \"sensor-noise\"\nstd = [0.1, -0.1]",
+                "fault[0].std[1]",
+                ">= 0",
+            ),
+            (
+                "kind = \"sensor-bias\"\nvalue = [inf, 0.0]",
+                "fault[0].value[0]",
+                "finite",
+            ),
+            (
+                "kind = \"torque-saturation\"\nlimit = [0.0, 1.0]",
+                "fault[0].limit[0]",
+                "> 0",
+            ),
+            (
+                "kind = \"torque-deadband\"\nwidth = [nan, 1.0]",
+                "fault[0].width[0]",
+                "finite",
+            ),
+            (
+                "kind = \"drop-torque\"\nduration_s = -0.1",
+                "fault[0].duration_s",
+                "> 0",
+            ),
+            (
+                "kind = \"delay-torque\"\ndelay_s = 5.0\nduration_s = 1.0",
+                "fault[0].delay_s",
+                "at most",
+            ),
+            (
+                "kind = \"disturbance\"\nshape = \"impulse\"\nvalue = [1.0, 0.0]",
+                "fault[0].duration_s",
+                "missing",
+            ),
         ];
         for (body, field, reason) in cases {
             let err = load(&format!("[[fault]]\nat_s = 1.0\n{body}\n")).unwrap_err();
             assert_eq!(err.field, field, "{err}");
             assert!(err.reason.contains(reason), "{err}");
         }
-        let err = load("[[fault]]\nat_s = 1.0\nkind = \"disturbance\"\nshape = \"sine\"\nvalue = [1.0, 0.0]\n").unwrap_err();
+        let err = load(
+            "[[fault]]\nat_s = 1.0\nkind = \"disturbance\"\nshape = \"sine\"\nvalue = [1.0, 0.0]\n",
+        )
+        .unwrap_err();
         assert!(err.to_string().contains("sine"), "{err}");
     }
 

@@ -977,7 +977,12 @@ fn fault_event(transition: FaultTransition, record: &FaultRecord, t_s: f64) -> E
         kind,
         Role::Supervisor as i32,
         t_s,
-        format_args!("fault {}: {} (at {:.3} s)", transition.name(), record.kind, record.at_s),
+        format_args!(
+            "fault {}: {} (at {:.3} s)",
+            transition.name(),
+            record.kind,
+            record.at_s
+        ),
     );
     event.values = [
         record.at_s,

@@ -192,7 +192,7 @@ fn a_physics_fault_plan_in_lockstep_gives_the_trace_of_tuner_sim_and_every_fault
         drop["detected_after_ms"].as_f64().unwrap() <= 4.0,
         "fail-safe within 3 cycles: {drop}"
     );
-    assert_eq!(rb["timing"]["failsafe_cycles"].as_u64().unwrap() > 0, true);
+    assert!(rb["timing"]["failsafe_cycles"].as_u64().unwrap() > 0);
 
     // /events: injected, detected and recovered, as the report says.
     let events = &mcap_messages(&stack.join("run.mcap"))["/events"];

@@ -410,7 +410,10 @@ fn sim(args: SimArgs) -> anyhow::Result<i32> {
 
 /// One line per fault of the run: when it struck, was detected and recovered.
 pub fn print_faults(faults: &[shared::report::FaultRecord]) {
-    let ms = |v: Option<f64>| v.map(|v| format!("{v:.1} ms")).unwrap_or_else(|| "—".into());
+    let ms = |v: Option<f64>| {
+        v.map(|v| format!("{v:.1} ms"))
+            .unwrap_or_else(|| "—".into())
+    };
     for f in faults {
         println!(
             "fault {:<18} at {:>7.3} s: detected after {:>10}, recovered after {:>10}",
