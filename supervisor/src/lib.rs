@@ -6,4 +6,5 @@ pub mod handover;
 pub mod launch;
 pub mod recorder;
 pub mod run;
+pub mod soak;
 pub mod timing;
