@@ -383,9 +383,15 @@ impl FaultMonitor {
         }
     }
 
-    /// The records so far, in time order.
+    /// The records of the faults injected so far, in time order (a run that ended early never
+    /// reached the later ones).
     pub fn records(&self) -> &[FaultRecord] {
-        &self.records
+        let injected = self
+            .phase
+            .iter()
+            .take_while(|p| **p != Phase::Pending)
+            .count();
+        &self.records[..injected]
     }
 }
 
@@ -510,7 +516,7 @@ mod tests {
             at_s: 1.0,
             duration_s: 0.05,
         });
-        assert_eq!(m.records().len(), 1, "process faults are the supervisor's");
+        assert!(m.records().is_empty(), "nothing injected yet");
         let mut seen = Vec::new();
         for k in 0..2000 {
             let t = k as f64 * 1e-3;
@@ -526,6 +532,7 @@ mod tests {
                 (1120, FaultTransition::Recovered)
             ]
         );
+        assert_eq!(m.records().len(), 1, "process faults are the supervisor's");
         let r = &m.records()[0];
         assert!((r.detected_after_ms.unwrap() - 4.0).abs() < 1e-6);
         assert!((r.recovered_after_ms.unwrap() - 100.0).abs() < 1e-6);

@@ -259,10 +259,18 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
     )?;
     collector.progress.finish_and_clear();
 
-    // Children stop by themselves after the final sample; make sure, then collect their last words.
-    let grace = Duration::from_secs(2);
-    plant.wait_for(grace);
-    controller.wait_for(grace);
+    // Children stop by themselves after the final sample. Asked to stop, the supervisor stops
+    // them first (the plant sends its final sample on SIGTERM). Either way it keeps draining, so
+    // nothing they still send is dropped.
+    if matches!(end, WatchEnd::Terminated) {
+        plant.signal(libc::SIGTERM);
+        controller.signal(libc::SIGTERM);
+    }
+    let grace_until = Instant::now() + Duration::from_secs(2);
+    while Instant::now() < grace_until && (plant.poll().is_none() || controller.poll().is_none()) {
+        drain(&ports, &mut collector)?;
+        std::thread::sleep(Duration::from_millis(5));
+    }
     let tail_until = Instant::now() + Duration::from_millis(300);
     while Instant::now() < tail_until
         && !(collector.plant_stopped.is_some() && collector.controller_stopped.is_some())
@@ -844,9 +852,16 @@ impl Collector {
                     .map(|e| e.text().to_string())
                     .unwrap_or_default();
                 if s.is_singular() {
+                    // The event's text is cut to fit its buffer: say it in full here.
+                    let message = plant::PlantStop::Singular {
+                        t_s,
+                        psi: s.q[3],
+                        margin: self.resolved.scenario.plant.singularity_margin,
+                    }
+                    .to_string();
                     Outcome {
                         status: Status::Singular,
-                        message: text,
+                        message,
                         t_s,
                     }
                 } else if s.is_diverged() {

@@ -395,9 +395,12 @@ fn sigint_stops_the_stack_and_leaves_a_finished_recording() {
     let r = report(&dir);
     assert_eq!(r["outcome"]["status"], "aborted", "{r}");
     let t = r["outcome"]["t_s"].as_f64().unwrap();
-    assert!(t > 0.5 && t < 9.0, "aborted mid-run at {t}");
-    let states = mcap_messages(&dir.join("run.mcap"))["/state"].len();
-    assert!(states > 500, "{states}");
+    // The plant stops with the supervisor (1.5 s in), not 2 s of grace later.
+    assert!(t > 0.5 && t < 2.5, "aborted mid-run at {t}");
+    assert_eq!(r["samples"]["dropped"], 0, "{r}");
+    let states = &mcap_messages(&dir.join("run.mcap"))["/state"];
+    assert!(states.len() > 500, "{}", states.len());
+    assert_gap_free(&seqs(states), "/state");
 }
 
 /// Starts a realtime run and hands it a gain set after `after`; returns the run folder.
