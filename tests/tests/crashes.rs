@@ -206,29 +206,9 @@ fn sigkill_of_the_controller_at_random_times_in_ten_runs_always_recovers() {
 
 #[test]
 fn a_fault_plan_kills_and_hangs_the_controller_and_the_stack_recovers_from_both() {
-    let tmp = tempfile::tempdir().unwrap();
-    let plan = tmp.path().join("faults.toml");
-    std::fs::write(
-        &plan,
+    let (_tmp, dir, out) = run_with_fault_plan(
         "[[fault]]\nat_s = 2.5\nkind = \"hang-controller\"\nduration_s = 0.05\n\n[[fault]]\nat_s = 1.0\nkind = \"kill-controller\"\n",
-    )
-    .unwrap();
-    let dir = tmp.path().join("run");
-    let out = run(
-        "supervisor",
-        &[
-            "run",
-            "--fixed",
-            "--scenario",
-            "slalom",
-            "--duration",
-            "4",
-            "--no-plots",
-            "--faults",
-            plan.to_str().unwrap(),
-            "--out",
-            dir.to_str().unwrap(),
-        ],
+        "4",
     );
     assert!(out.status.success(), "{}", text(&out));
     let r = report(&dir);
@@ -295,26 +275,8 @@ fn a_bad_fault_plan_is_refused_before_anything_starts() {
 
 #[test]
 fn a_killed_plant_ends_the_run_aborted_with_everything_up_to_it_kept() {
-    let tmp = tempfile::tempdir().unwrap();
-    let plan = tmp.path().join("faults.toml");
-    std::fs::write(&plan, "[[fault]]\nat_s = 1.0\nkind = \"kill-plant\"\n").unwrap();
-    let dir = tmp.path().join("run");
-    let out = run(
-        "supervisor",
-        &[
-            "run",
-            "--fixed",
-            "--scenario",
-            "slalom",
-            "--duration",
-            "3",
-            "--no-plots",
-            "--faults",
-            plan.to_str().unwrap(),
-            "--out",
-            dir.to_str().unwrap(),
-        ],
-    );
+    let (_tmp, dir, out) =
+        run_with_fault_plan("[[fault]]\nat_s = 1.0\nkind = \"kill-plant\"\n", "3");
     assert_eq!(out.status.code(), Some(1), "{}", text(&out));
     let r = report(&dir);
     assert_eq!(r["outcome"]["status"], "aborted");

@@ -181,3 +181,29 @@ pub fn trace_rows(dir: &Path) -> Vec<Vec<f64>> {
         .map(|l| l.split(',').map(|x| x.parse::<f64>().unwrap()).collect())
         .collect()
 }
+
+/// `supervisor run --fixed --scenario slalom --duration <duration> --no-plots` (realtime) with
+/// the fault plan `plan` (TOML text); returns the temp folder, the run folder and the output.
+pub fn run_with_fault_plan(plan: &str, duration: &str) -> (tempfile::TempDir, PathBuf, Output) {
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let plan_path = tmp.path().join("faults.toml");
+    std::fs::write(&plan_path, plan).expect("fault plan written");
+    let dir = tmp.path().join("run");
+    let out = run(
+        "supervisor",
+        &[
+            "run",
+            "--fixed",
+            "--scenario",
+            "slalom",
+            "--duration",
+            duration,
+            "--no-plots",
+            "--faults",
+            plan_path.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    (tmp, dir, out)
+}
