@@ -234,6 +234,31 @@ fn lockstep_with_the_fuzzy_scheduler_equals_the_offline_fuzzy_run() {
 }
 
 #[test]
+fn with_the_fuzzy_scheduler_too_a_physics_fault_plan_in_lockstep_equals_tuner_sim() {
+    // Sensor faults change the errors the scheduler sees: the supervisor must use the sensed
+    // velocities exactly as the controller does.
+    let tmp = tempfile::tempdir().unwrap();
+    let plan = tmp.path().join("physics.toml");
+    std::fs::write(&plan, PHYSICS_PLAN).unwrap();
+    let common_args = [
+        "--scenario",
+        "slalom",
+        "--duration",
+        "4",
+        "--no-plots",
+        "--faults",
+        plan.to_str().unwrap(),
+    ];
+    let (_dirs, offline, stack) =
+        offline_and_lockstep("physics-fuzzy", &["--fuzzy"], &[], &common_args);
+    assert!(
+        trace_text(&offline) == trace_text(&stack),
+        "fuzzy traces differ"
+    );
+    assert_eq!(report(&offline)["faults"], report(&stack)["faults"]);
+}
+
+#[test]
 fn realtime_run_records_every_state_gap_free_and_a_complete_report() {
     let (_tmp, dir) = out_dir("realtime");
     let out = run(
