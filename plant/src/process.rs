@@ -241,15 +241,6 @@ impl PlantLoop {
         Ok(fresh)
     }
 
-    /// A torque that answers the last state, unless a `drop-torque` fault loses it on the way.
-    fn arrived(&mut self, t: TorqueSample) -> anyhow::Result<()> {
-        if self.plant.torque_lost() {
-            self.stale()
-        } else {
-            self.accept(t)
-        }
-    }
-
     fn run(&mut self, node: &ipc::StackNode) -> anyhow::Result<End> {
         self.publish(0, 0)?;
         let t0 = monotonic_ns();
@@ -269,16 +260,22 @@ impl PlantLoop {
                     let periods = due.saturating_sub(step).clamp(1, self.cycles - step);
                     self.missed += periods - 1;
                     let on_time = periods == 1;
+                    // A torque a `drop-torque` fault loses is no torque: only on-time cycles
+                    // without one count towards the fail-safe.
                     match self.fresh_torque()? {
-                        Some(t) => self.arrived(t)?,
-                        None if on_time => self.stale()?,
-                        None => {}
+                        Some(t) if !self.plant.torque_lost() => self.accept(t)?,
+                        _ if on_time => self.stale()?,
+                        _ => {}
                     }
                     periods
                 }
                 Mode::Lockstep => match self.await_torque(node)? {
                     Some(t) => {
-                        self.arrived(t)?;
+                        if self.plant.torque_lost() {
+                            self.stale()?;
+                        } else {
+                            self.accept(t)?;
+                        }
                         1
                     }
                     None if ipc::termination_requested(node) => return Ok(End::Terminated),

@@ -25,6 +25,10 @@ use std::time::{Duration, Instant};
 use tuner::cli::{print_summary, ResolvedRun, RunArgs, ScheduledRun, SchedulerArgs, SchedulerKind};
 use tuner::output::{run_directory, write_run, OutputOptions};
 use tuner::schedule::GainSchedule;
+use tuner::simulation::velocity_error;
+
+/// `--max-restarts` unless given.
+pub const DEFAULT_MAX_RESTARTS: u32 = 3;
 
 #[derive(Debug, Clone, Args)]
 pub struct SupervisorRunArgs {
@@ -56,7 +60,7 @@ pub struct SupervisorRunArgs {
     #[arg(long)]
     pub no_mcap: bool,
     /// How often a controller that dies mid-run is restarted.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = DEFAULT_MAX_RESTARTS)]
     pub max_restarts: u32,
     /// Wait before the first restart (ms); doubled for each further one.
     #[arg(long, default_value_t = 20)]
@@ -660,7 +664,7 @@ impl Collector {
         let scenario = &self.resolved.scenario;
         let v_d = scenario.reference.value(s.step as f64 * scenario.dt_s);
         if !self.monitor.is_empty() {
-            let e_true = tuner::simulation::true_error(v_d, s.v);
+            let e_true = velocity_error(v_d, s.v);
             let outbox = &mut self.outbox;
             self.monitor
                 .observe(s.t_s, e_true, s.failsafe != 0, |transition, record| {
@@ -669,7 +673,7 @@ impl Collector {
         }
         let scheduled = self
             .schedule
-            .next_gains([v_d[0] - s.sensed_v[0], v_d[1] - s.sensed_v[1]])
+            .next_gains(velocity_error(v_d, s.sensed_v))
             .map(|g| GainSample {
                 gains: g.to_array(),
                 bumpless: 0,

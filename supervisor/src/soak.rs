@@ -9,6 +9,7 @@
 //! detected and recovered from.
 
 use crate::recorder::TOPICS;
+use crate::timing::median;
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -157,9 +158,6 @@ const FAULT_SPACING_S: f64 = 1.0;
 
 /// How many faults a run gets (fewer if the run is too short for them).
 const FAULTS_PER_RUN: std::ops::RangeInclusive<usize> = 2..=4;
-
-/// The supervisor's default number of controller restarts; a plan with more kills raises it.
-const DEFAULT_MAX_RESTARTS: usize = 3;
 
 /// A run that has not ended this long after its simulated duration is killed.
 const RUN_TIMEOUT_MARGIN: Duration = Duration::from_secs(60);
@@ -423,7 +421,9 @@ fn soak_run(
         .arg(&plan_path)
         .args([
             "--max-restarts",
-            &kills.max(DEFAULT_MAX_RESTARTS).to_string(),
+            &kills
+                .max(crate::run::DEFAULT_MAX_RESTARTS as usize)
+                .to_string(),
         ])
         .arg("--out")
         .arg(&dir)
@@ -501,19 +501,7 @@ fn check_run(result: &mut RunResult, planned: &[Fault]) {
                 Some(s) => result.dropped = s.dropped,
                 None => result.problems.push("report.json has no `samples`".into()),
             }
-            let (mut faults, unplanned) = match_faults(planned, report.faults);
-            // The physics faults' records exist from the start: one past the run's end was
-            // never injected.
-            for (fault, record) in planned.iter().zip(faults.iter_mut()) {
-                if fault.at_s() > report.outcome.t_s && record.take().is_some() {
-                    result.problems.push(format!(
-                        "{} at {} s: not reached, the run ended at {} s",
-                        fault.name(),
-                        fault.at_s(),
-                        report.outcome.t_s
-                    ));
-                }
-            }
+            let (faults, unplanned) = match_faults(planned, report.faults);
             result.faults = faults;
             result.unplanned = unplanned;
         }
@@ -525,7 +513,11 @@ fn check_run(result: &mut RunResult, planned: &[Fault]) {
     let ended_at = report_end.unwrap_or(f64::INFINITY);
     for (fault, record) in planned.iter().zip(&result.faults) {
         match record {
-            None if fault.at_s() > ended_at => {} // said above
+            None if fault.at_s() > ended_at => result.problems.push(format!(
+                "{} at {} s: not reached, the run ended at {ended_at} s",
+                fault.name(),
+                fault.at_s()
+            )),
             None => result.problems.push(format!(
                 "{} at {} s: not in report.json `faults`",
                 fault.name(),
@@ -718,19 +710,6 @@ fn count_trace_nan(path: &Path) -> anyhow::Result<u64> {
     let rows =
         shared::trace::read_trace(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     Ok(rows.iter().flatten().filter(|v| !v.is_finite()).count() as u64)
-}
-
-fn median(mut xs: Vec<f64>) -> Option<f64> {
-    if xs.is_empty() {
-        return None;
-    }
-    xs.sort_by(f64::total_cmp);
-    let n = xs.len();
-    Some(if n % 2 == 1 {
-        xs[n / 2]
-    } else {
-        (xs[n / 2 - 1] + xs[n / 2]) / 2.0
-    })
 }
 
 fn summarise(
@@ -997,8 +976,5 @@ mod tests {
         assert!(matched[2].is_none());
         assert_eq!(unplanned.len(), 1);
         assert_eq!(unplanned[0].kind, "controller-exit");
-        assert_eq!(median(vec![3.0, 1.0, 2.0]), Some(2.0));
-        assert_eq!(median(vec![4.0, 1.0]), Some(2.5));
-        assert_eq!(median(vec![]), None);
     }
 }

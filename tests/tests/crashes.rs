@@ -68,9 +68,15 @@ fn sigkill_of_the_supervisor_stops_the_children_and_keeps_the_recording_up_to_it
         seqs.len(),
         lost_ms
     );
-    // 1.5 s ran; flushes every 250 ms lose at most one interval (plus a stall).
-    assert!(seqs.len() > 900, "only {} states readable", seqs.len());
-    assert!(lost_ms < 500.0, "{lost_ms} ms lost");
+    // Readable up to the last flush: every state from the first one on, and flushes every 250 ms
+    // lose at most one interval (plus a stall). Measured against the kill, not against how long
+    // the stack took to start, which a busy machine stretches.
+    assert_eq!(seqs.first(), Some(&0), "readable from the first state");
+    assert!(
+        lost_ms < 500.0,
+        "{lost_ms} ms lost of {} states",
+        seqs.len()
+    );
     assert_gap_free(&seqs, "recorded /state");
 }
 

@@ -159,7 +159,7 @@ pub fn simulate_while(
         }
         scheduled = setup.schedule.next_gains(out.e);
         if !monitor.is_empty() {
-            let e_true = true_error(out.v_d, sample.state.v);
+            let e_true = velocity_error(out.v_d, sample.state.v);
             monitor.observe(sample.t_s, e_true, failsafe.is_active(), |_, _| {});
         }
         if plant.torque_lost() {
@@ -196,9 +196,10 @@ pub fn fault_monitor_for(scenario: &Scenario) -> FaultMonitor {
     FaultMonitor::new(&scenario.fault, scenario.reference.scale())
 }
 
-/// V_d − V with the true velocities (the controller's `e` uses the sensed ones).
+/// e = V_d − V. With the true V it is what the fault monitor watches; with the sensed V, what
+/// the controller and the fuzzy scheduler see.
 #[inline]
-pub fn true_error(v_d: [f64; 2], v: [f64; 2]) -> [f64; 2] {
+pub fn velocity_error(v_d: [f64; 2], v: [f64; 2]) -> [f64; 2] {
     [v_d[0] - v[0], v_d[1] - v[1]]
 }
 

@@ -93,9 +93,8 @@ fn get(v: &Value, path: &[&str]) -> f64 {
         .unwrap_or(f64::NAN)
 }
 
-fn median(mut xs: Vec<f64>) -> f64 {
-    xs.sort_by(f64::total_cmp);
-    xs[xs.len() / 2]
+fn median(xs: Vec<f64>) -> f64 {
+    supervisor::timing::median(xs).unwrap_or(f64::NAN)
 }
 
 fn main() -> Result<()> {

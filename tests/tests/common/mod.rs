@@ -124,18 +124,7 @@ pub fn out_dir(name: &str) -> (tempfile::TempDir, PathBuf) {
 /// fresh folder and waits until the stack is up (its run.json exists).
 pub fn start_stack(name: &str, duration: &str) -> (tempfile::TempDir, PathBuf, Child) {
     let (tmp, dir) = out_dir(name);
-    let args = [
-        "run",
-        "--fixed",
-        "--scenario",
-        "slalom",
-        "--duration",
-        duration,
-        "--no-plots",
-        "--out",
-        dir.to_str().unwrap(),
-    ];
-    let child = spawn("supervisor", &args);
+    let child = spawn("supervisor", &fixed_slalom_run(duration, &dir, &[]));
     wait_for_file(&dir.join("run.json"), Duration::from_secs(20));
     (tmp, dir, child)
 }
@@ -189,21 +178,25 @@ pub fn run_with_fault_plan(plan: &str, duration: &str) -> (tempfile::TempDir, Pa
     let plan_path = tmp.path().join("faults.toml");
     std::fs::write(&plan_path, plan).expect("fault plan written");
     let dir = tmp.path().join("run");
-    let out = run(
-        "supervisor",
-        &[
-            "run",
-            "--fixed",
-            "--scenario",
-            "slalom",
-            "--duration",
-            duration,
-            "--no-plots",
-            "--faults",
-            plan_path.to_str().unwrap(),
-            "--out",
-            dir.to_str().unwrap(),
-        ],
-    );
+    let faults = ["--faults", plan_path.to_str().unwrap()];
+    let out = run("supervisor", &fixed_slalom_run(duration, &dir, &faults));
     (tmp, dir, out)
+}
+
+/// The arguments of `supervisor run --fixed --scenario slalom --duration <duration> --no-plots
+/// --out <dir>`, then `extra`.
+fn fixed_slalom_run<'a>(duration: &'a str, dir: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec![
+        "run",
+        "--fixed",
+        "--scenario",
+        "slalom",
+        "--duration",
+        duration,
+        "--no-plots",
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    args
 }
