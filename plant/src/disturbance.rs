@@ -4,7 +4,6 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use shared::DisturbanceSpec;
-use std::f64::consts::PI;
 
 /// The sum of a scenario's disturbances.
 #[derive(Debug, Clone, Default)]
@@ -52,8 +51,8 @@ impl Disturbance {
         let mut d = self.held_noise;
         for term in &self.terms {
             let add = match *term {
-                DisturbanceSpec::Paper { gain } => {
-                    let (s, c) = (PI * t).sin_cos();
+                DisturbanceSpec::Paper { gain, omega } => {
+                    let (s, c) = (omega * t).sin_cos();
                     [gain[0] * s, gain[1] * c]
                 }
                 DisturbanceSpec::Step {
@@ -110,9 +109,10 @@ mod tests {
 
     #[test]
     fn paper_disturbance_is_eq_43() {
-        let d = Disturbance::new(&[DisturbanceSpec::Paper { gain: [1.0, 1.0] }]);
+        let d = Disturbance::new(&[DisturbanceSpec::PAPER]);
         let t: f64 = 0.37;
-        assert_eq!(d.at(t), [(PI * t).sin(), (PI * t).cos()]);
+        let pi = std::f64::consts::PI;
+        assert_eq!(d.at(t), [(pi * t).sin(), (pi * t).cos()]);
     }
 
     #[test]

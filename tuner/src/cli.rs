@@ -40,6 +40,9 @@ pub enum Command {
     /// Feed a recorded run's states to the controller code and compare its torques with the
     /// recorded ones (bit for bit by default); exit 1 if they differ.
     Replay(crate::replay::ReplayArgs),
+    /// Monte Carlo over model uncertainty: every gain source on the same N draws of the plant,
+    /// disturbance, sensors, torque delay and initial state; statistics, worst draws, box plots.
+    Sweep(crate::sweep::SweepCommand),
 }
 
 #[derive(Debug, Args)]
@@ -78,6 +81,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::GwoBenchmark(args) => crate::commands::gwo_benchmark(&args),
         Command::FuzzyEval(args) => crate::commands::fuzzy_eval(&args),
         Command::Compare(args) => crate::compare::run(&args),
+        Command::Sweep(args) => crate::sweep::run(&args),
         Command::Replay(args) => crate::replay::run(&args),
     }
 }

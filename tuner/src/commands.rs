@@ -77,6 +77,20 @@ pub struct OptimiserArgs {
 }
 
 impl OptimiserArgs {
+    /// The flags' defaults with this seed and thread count, for tuning that another command
+    /// starts (`tuner sweep --compare`).
+    pub fn default_with(seed: u64, threads: usize) -> Self {
+        Self {
+            wolves: 30,
+            iterations: 25,
+            seed,
+            threads,
+            k_bounds: "1,500".into(),
+            t_bounds: "0.002,0.2".into(),
+            effort_weight: 0.0,
+        }
+    }
+
     /// The optimiser's configuration; zero wolves or iterations name their flag.
     pub fn config(&self) -> Result<GwoConfig, ConfigError> {
         for (flag, value) in [("--wolves", self.wolves), ("--iterations", self.iterations)] {

@@ -47,8 +47,7 @@ pub struct CompareArgs {
 /// `slalom` and `paper` this is exactly the shipped `-disturbed` scenario.
 pub fn disturbed_variant(nominal: &Scenario) -> Scenario {
     let mut s = nominal.clone();
-    s.disturbance
-        .push(DisturbanceSpec::Paper { gain: [1.0, 1.0] });
+    s.disturbance.push(DisturbanceSpec::PAPER);
     s.name = format!("{}-disturbed", nominal.name);
     s.description = format!(
         "{} with the paper's disturbance d = [sin pi t, cos pi t] (eq. 43) added",

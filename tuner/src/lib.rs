@@ -8,6 +8,7 @@ pub mod compare;
 pub mod gwo;
 pub mod replay;
 pub mod simulation;
+pub mod sweep;
 pub mod table;
 pub mod tuning;
 

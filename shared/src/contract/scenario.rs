@@ -196,10 +196,13 @@ impl PlantOptions {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum DisturbanceSpec {
-    /// The paper's eq. 43: d = gain ∘ [sin πt, cos πt].
+    /// The paper's eq. 43: d = gain ∘ [sin ωt, cos ωt], with ω = π as the paper has it unless
+    /// `omega` says otherwise (a sweep draws it).
     Paper {
         #[serde(default = "unit_gain")]
         gain: [f64; 2],
+        #[serde(default = "paper_omega", skip_serializing_if = "is_paper_omega")]
+        omega: f64,
     },
     /// d = value for t ≥ at_s (until until_s, if given).
     Step {
@@ -229,6 +232,25 @@ fn unit_gain() -> [f64; 2] {
     [1.0, 1.0]
 }
 
+/// ω of eq. 43 (rad/s).
+pub const PAPER_OMEGA: f64 = std::f64::consts::PI;
+
+fn paper_omega() -> f64 {
+    PAPER_OMEGA
+}
+
+fn is_paper_omega(omega: &f64) -> bool {
+    *omega == PAPER_OMEGA
+}
+
+impl DisturbanceSpec {
+    /// The paper's disturbance (eq. 43) as written: unit gain, ω = π.
+    pub const PAPER: DisturbanceSpec = DisturbanceSpec::Paper {
+        gain: [1.0, 1.0],
+        omega: PAPER_OMEGA,
+    };
+}
+
 impl DisturbanceSpec {
     fn validate(&self, horizon: f64) -> Result<(), FieldError> {
         let pair = |name: &str, v: [f64; 2]| -> Result<(), FieldError> {
@@ -246,7 +268,10 @@ impl DisturbanceSpec {
             Ok(())
         };
         match *self {
-            DisturbanceSpec::Paper { gain } => pair("gain", gain),
+            DisturbanceSpec::Paper { gain, omega } => {
+                pair("gain", gain)?;
+                require_finite("omega", omega)
+            }
             DisturbanceSpec::Step {
                 at_s,
                 value,
@@ -422,10 +447,7 @@ mod tests {
         assert!((slalom.reference.value(0.3)[1] - (0.6f64).cos()).abs() < 1e-15);
         assert!(slalom.disturbance.is_empty());
         let disturbed = Scenario::resolve("slalom-disturbed").unwrap();
-        assert_eq!(
-            disturbed.disturbance,
-            vec![DisturbanceSpec::Paper { gain: [1.0, 1.0] }]
-        );
+        assert_eq!(disturbed.disturbance, vec![DisturbanceSpec::PAPER]);
         let paper = Scenario::resolve("paper").unwrap();
         assert_eq!(paper.duration_s, 1.4);
         assert_eq!(paper.reference.value(1.0), [1.0, 1.0]);

@@ -16,11 +16,13 @@ mod figures;
 mod legend;
 mod panel;
 mod style;
+mod sweep;
 
 pub use figures::{
     write_convergence_plot, write_latency_histogram, write_overlay_plots, write_replay_plot,
     write_run_plots, LatencySeries,
 };
+pub use sweep::{write_sweep_plots, BoxSummary, SweepMeasure};
 
 use plotters::drawing::DrawingAreaErrorKind;
 
