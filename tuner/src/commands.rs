@@ -2,7 +2,8 @@
 
 use crate::benchmark_functions::BenchmarkFunction;
 use crate::gwo::{GreyWolfOptimiser, GwoConfig};
-use crate::tuning::{tune, TuningProblem, TuningResult, PENALTY};
+use crate::sweep::stats::Risk;
+use crate::tuning::{tune, RobustCriterion, TuningProblem, TuningResult, PENALTY};
 use anyhow::Context;
 use clap::Args;
 use controller::fuzzy::It2FuzzyScheduler;
@@ -120,6 +121,7 @@ impl OptimiserArgs {
             effort_weight: self.effort_weight,
             k_bounds: parse_pair("--k-bounds", &self.k_bounds)?,
             t_bounds: parse_pair("--t-bounds", &self.t_bounds)?,
+            robust: None,
         };
         problem.validate().map_err(tuning_flag)?;
         Ok(problem)
@@ -150,6 +152,66 @@ pub struct GwoArgs {
     /// curve (CSV and PNG) and a JSON summary go beside it.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    #[command(flatten)]
+    pub robust: RobustArgs,
+}
+
+/// Tuning over N sampled models instead of the exact one.
+#[derive(Debug, Clone, Args)]
+pub struct RobustArgs {
+    /// Tune on the risk of the criterion over N draws of the model (fixed for the whole run).
+    #[arg(long, value_name = "N")]
+    pub robust: Option<u64>,
+    /// What the draws vary: a TOML spec (docs/SWEEPS.md) or PCT for every plant parameter
+    /// within ±PCT %; with --robust.
+    #[arg(long, value_name = "SPEC", requires = "robust")]
+    pub uncertainty: Option<String>,
+    /// A fixed torque delay (ms) in every draw; with --robust.
+    #[arg(long, value_name = "MS", requires = "robust")]
+    pub delay_ms: Option<f64>,
+    /// The risk over the draws that is minimised.
+    #[arg(long, value_enum, default_value = "mean", requires = "robust")]
+    pub risk: Risk,
+    /// Seed of the draws (default: the optimiser's --seed).
+    #[arg(long, requires = "robust")]
+    pub draw_seed: Option<u64>,
+}
+
+impl RobustArgs {
+    /// The robust criterion the flags ask for, with the gain file's record of it; `None`
+    /// without --robust.
+    pub fn criterion(
+        &self,
+        nominal: &shared::Scenario,
+        optimiser_seed: u64,
+    ) -> Result<Option<(RobustCriterion, toml::Table)>, ConfigError> {
+        let Some(n) = self.robust else {
+            return Ok(None);
+        };
+        if n == 0 {
+            return Err(ConfigError::new(COMMAND_LINE, "--robust", "must be >= 1"));
+        }
+        let spec =
+            crate::sweep::resolve_uncertainty(self.uncertainty.as_deref(), self.delay_ms, nominal)?;
+        let seed = self.draw_seed.unwrap_or(optimiser_seed);
+        let draws = crate::sweep::draw_scenarios(&spec, nominal, seed, n)
+            .map_err(|e| e.in_file(COMMAND_LINE))?;
+        let mut record = toml::Table::new();
+        record.insert("draws".into(), toml::Value::Integer(n as i64));
+        record.insert("draw_seed".into(), toml::Value::Integer(seed as i64));
+        record.insert("risk".into(), toml::Value::String(self.risk.name().into()));
+        record.insert("scenario".into(), toml::Value::String(nominal.name.clone()));
+        let spec_table = toml::Value::try_from(&spec)
+            .map_err(|e| ConfigError::new(COMMAND_LINE, "--uncertainty", e.to_string()))?;
+        record.insert("uncertainty".into(), spec_table);
+        Ok(Some((
+            RobustCriterion {
+                draws,
+                risk: self.risk,
+            },
+            record,
+        )))
+    }
 }
 
 /// Files written by `tuner gwo` beside the gain file `gains`.
@@ -188,6 +250,7 @@ pub fn write_tuning(
     config: &GwoConfig,
     result: &TuningResult,
     elapsed_s: f64,
+    robust: Option<toml::Table>,
 ) -> anyhow::Result<()> {
     if let Some(dir) = files.gains.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
@@ -199,7 +262,16 @@ pub fn write_tuning(
         k2: g.k2,
         t1: g.t1,
         t2: g.t2,
-        source: Some(gwo_source(problem.criterion)),
+        source: Some(match &problem.robust {
+            None => gwo_source(problem.criterion),
+            Some(r) => format!(
+                "{}-robust{}-{}",
+                gwo_source(problem.criterion),
+                r.draws.len(),
+                r.risk.name()
+            ),
+        }),
+        robust,
     };
     std::fs::write(&files.gains, file.to_toml())
         .with_context(|| format!("cannot write {}", files.gains.display()))?;
@@ -242,6 +314,10 @@ pub fn write_tuning(
         "iterations": config.iterations,
         "seed": config.seed,
         "gains": result.gains,
+        "robust": problem.robust.as_ref().map(|r| serde_json::json!({
+            "draws": r.draws.len(),
+            "risk": r.risk.name(),
+        })),
         "fitness": result.evaluation.fitness,
         "criterion_value": result.evaluation.criterion,
         "effort": result.evaluation.effort,
@@ -286,7 +362,12 @@ pub fn gwo(args: &GwoArgs) -> anyhow::Result<i32> {
             .map_err(|e| ConfigError::new(COMMAND_LINE, "--torque-limit", e.to_string()))?;
     }
     let config = args.optimiser.config()?;
-    let problem = args.optimiser.problem(scenario, args.law, args.criterion)?;
+    let robust = args.robust.criterion(&scenario, config.seed)?;
+    let mut problem = args.optimiser.problem(scenario, args.law, args.criterion)?;
+    let record = robust.map(|(criterion, record)| {
+        problem.robust = Some(criterion);
+        record
+    });
     let gains_path = args.out.clone().unwrap_or_else(|| {
         PathBuf::from("runs")
             .join(format!("gwo-{}-{}", args.criterion.name(), config.seed))
@@ -302,7 +383,7 @@ pub fn gwo(args: &GwoArgs) -> anyhow::Result<i32> {
     })?;
     let elapsed_s = started.elapsed().as_secs_f64();
     bar.finish_and_clear();
-    write_tuning(&files, &problem, &config, &result, elapsed_s)?;
+    write_tuning(&files, &problem, &config, &result, elapsed_s, record)?;
 
     let e = &result.evaluation;
     println!(

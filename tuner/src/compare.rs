@@ -509,6 +509,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<i32> {
             t1: g.t1,
             t2: g.t2,
             source: Some(gwo_source(criterion)),
+            robust: None,
         };
         let path = dir.join(format!("{}.toml", gwo_source(criterion)));
         std::fs::write(&path, file.to_toml())

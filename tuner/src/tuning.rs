@@ -17,6 +17,7 @@
 
 use crate::gwo::{Bounds, GreyWolfOptimiser, GwoConfig, GwoError, Objective};
 use crate::simulation::{simulate_while, Continue, SimulationSetup};
+use crate::sweep::stats::Risk;
 use controller::LawKind;
 use shared::contract::gains::GainField;
 use shared::{Criterion, FieldError, GainSet, Metrics, MetricsAccumulator, Scenario, Status};
@@ -41,6 +42,17 @@ pub struct TuningProblem {
     pub k_bounds: [f64; 2],
     /// `[lower, upper]` of T1 and T2 (s).
     pub t_bounds: [f64; 2],
+    /// Tune on a risk over sampled models instead of on `scenario` alone.
+    pub robust: Option<RobustCriterion>,
+}
+
+/// A criterion taken over N sampled models: each gain set runs on every draw, and the risk
+/// (mean, p90 or worst) of its per-draw fitness is what the optimiser minimises. The draws are
+/// drawn once per tuning run, so every wolf of every iteration sees the same models.
+#[derive(Debug, Clone)]
+pub struct RobustCriterion {
+    pub draws: Vec<Scenario>,
+    pub risk: Risk,
 }
 
 /// One gain set's score, decomposed.
@@ -67,6 +79,7 @@ impl TuningProblem {
             effort_weight: 0.0,
             k_bounds: DEFAULT_K_BOUNDS,
             t_bounds: DEFAULT_T_BOUNDS,
+            robust: None,
         }
     }
 
@@ -138,10 +151,92 @@ impl TuningProblem {
         self.evaluate_below(gains, f64::INFINITY).0
     }
 
-    /// The score of `gains`, or, once the cost so far reaches `cutoff`, that lower bound (the
-    /// run stopped there); the flag says whether it stopped early.
+    /// The score of `gains`, or, once the cost so far reaches `cutoff`, a lower bound ≥ `cutoff`
+    /// (the runs stopped there); the flag says whether it stopped early.
     pub fn evaluate_below(&self, gains: GainSet, cutoff: f64) -> (Evaluation, bool) {
-        let setup = SimulationSetup::fixed(self.scenario.clone(), self.law, gains, false);
+        match &self.robust {
+            None => self.evaluate_on(&self.scenario, gains, cutoff),
+            Some(robust) => self.evaluate_robust(robust, gains, cutoff),
+        }
+    }
+
+    /// The risk over the draws, stopping as soon as it provably reaches `cutoff`. Every
+    /// per-draw fitness is ≥ 0, so for the mean the draws done bound it from below; for the
+    /// worst, any one draw does; for the p90, the draws whose fitness reached the cutoff do
+    /// once there are more of them than the ranks above the p90.
+    fn evaluate_robust(
+        &self,
+        robust: &RobustCriterion,
+        gains: GainSet,
+        cutoff: f64,
+    ) -> (Evaluation, bool) {
+        let n = robust.draws.len();
+        let mut fitness = Vec::with_capacity(n);
+        let mut evaluations: Vec<Evaluation> = Vec::with_capacity(n);
+        let mut stopped_any = false;
+        let above_p90 = n - ((0.9 * n as f64).ceil() as usize).clamp(1, n);
+        let mut at_cutoff = 0;
+        for scenario in &robust.draws {
+            let done: f64 = fitness.iter().sum();
+            let draw_cutoff = match robust.risk {
+                Risk::Mean => n as f64 * cutoff - done,
+                Risk::P90 | Risk::Worst => cutoff,
+            };
+            let (e, stopped) = self.evaluate_on(scenario, gains, draw_cutoff);
+            stopped_any |= stopped;
+            fitness.push(e.fitness);
+            evaluations.push(e);
+            let proven = match robust.risk {
+                Risk::Mean => stopped,
+                Risk::Worst => e.fitness >= cutoff,
+                Risk::P90 => {
+                    if e.fitness >= cutoff {
+                        at_cutoff += 1;
+                    }
+                    at_cutoff > above_p90
+                }
+            };
+            if proven && fitness.len() < n {
+                stopped_any = true;
+                break;
+            }
+        }
+        let complete = fitness.len() == n;
+        let value = match (complete, robust.risk) {
+            // The last draw stopped: the mean is ≥ cutoff, whatever the rounding of the sum.
+            (true, Risk::Mean) if stopped_any => robust.risk.of(&fitness).max(cutoff),
+            // Stopped draws hold lower bounds ≥ cutoff, which keep their ranks against the
+            // exact values below it: the p90 and the worst are exact below the cutoff.
+            (true, _) => robust.risk.of(&fitness),
+            (false, Risk::Mean) => (fitness.iter().sum::<f64>() / n as f64).max(cutoff),
+            (false, Risk::Worst) => robust.risk.of(&fitness).max(cutoff),
+            (false, Risk::P90) => cutoff,
+        };
+        let failed = evaluations
+            .iter()
+            .find(|e| matches!(e.status, Status::Singular | Status::Diverged));
+        let mean = |f: fn(&Evaluation) -> f64| {
+            evaluations.iter().map(f).sum::<f64>() / evaluations.len().max(1) as f64
+        };
+        let evaluation = Evaluation {
+            fitness: value,
+            criterion: mean(|e| e.criterion),
+            effort: mean(|e| e.effort),
+            status: match failed {
+                Some(e) => e.status,
+                None if stopped_any => Status::Aborted,
+                None => Status::Completed,
+            },
+            reached: evaluations.iter().map(|e| e.reached).fold(1.0, f64::min)
+                * fitness.len() as f64
+                / n as f64,
+        };
+        (evaluation, stopped_any)
+    }
+
+    /// The score of `gains` on one scenario; see [`TuningProblem::evaluate_below`].
+    fn evaluate_on(&self, scenario: &Scenario, gains: GainSet, cutoff: f64) -> (Evaluation, bool) {
+        let setup = SimulationSetup::fixed(scenario.clone(), self.law, gains, false);
         // Only the cost of a completed run is bounded below by its cost so far; a run that
         // will fail scores ≥ PENALTY, so stopping is safe only for cutoffs below that.
         let stop_allowed = cutoff < PENALTY;

@@ -223,6 +223,10 @@ pub struct GainFile {
     pub t2: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub source: Option<String>,
+    /// For sets tuned over sampled models (`tuner gwo --robust`): how many, from which seed,
+    /// the risk and the uncertainty spec. Kept as a table: its readers are in the tuner.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robust: Option<toml::Table>,
 }
 
 impl GainFile {
@@ -371,6 +375,7 @@ mod tests {
             t1: 0.01,
             t2: 0.02,
             source: Some("gwo-iae".into()),
+            robust: None,
         };
         assert_eq!(GainFile::parse("x", &file.to_toml()).unwrap(), file);
     }
