@@ -370,3 +370,68 @@ fn robust_gwo_keeps_t_inside_its_bounds_and_wins_on_held_out_draws() {
     );
     assert!(p90(0) <= p90(1), "robust {} vs exact {}", p90(0), p90(1));
 }
+
+#[test]
+fn compare_robust_ranks_every_column_on_held_out_draws() {
+    let (_t, root) = tmp("compare-robust");
+    let dir = root.join("compare");
+    let out = run(
+        "tuner",
+        &[
+            "compare",
+            "--wolves",
+            "4",
+            "--iterations",
+            "2",
+            "--robust",
+            "4",
+            "--uncertainty",
+            "10",
+            "--delay-ms",
+            "3",
+            "--held-out",
+            "6",
+            "--no-plots",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    let c = json(&dir.join("compare.json"));
+    let kinds: Vec<&str> = c["contenders"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x["kind"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        kinds.iter().filter(|k| **k == "robust-gwo").count(),
+        4,
+        "{kinds:?}"
+    );
+    assert_eq!(
+        kinds.iter().filter(|k| **k == "gwo").count(),
+        4,
+        "{kinds:?}"
+    );
+    assert_eq!(*kinds.last().unwrap(), "fuzzy");
+    let held = &c["held_out"];
+    // Held out: the draws after the 4 the robust sets were tuned on.
+    assert_eq!(held["first_draw"], 4);
+    assert_eq!(held["draws"], 6);
+    for criterion in ["ise", "itse", "iae", "itae"] {
+        assert_eq!(
+            held["ranking"][criterion].as_array().unwrap().len(),
+            kinds.len()
+        );
+    }
+    let sweep = json(&dir.join("held-out").join("sweep.json"));
+    assert_eq!(sweep["results"].as_array().unwrap().len(), 6 * kinds.len());
+    // The exact-model ranking is still there, with the robust columns in it.
+    let nominal = &c["variants"][0]["ranking"]["iae"];
+    assert_eq!(nominal.as_array().unwrap().len(), kinds.len());
+    let robust_file = dir.join("gwo-iae-robust.toml");
+    assert!(std::fs::read_to_string(robust_file)
+        .unwrap()
+        .contains("[robust"));
+}

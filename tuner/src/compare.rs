@@ -5,8 +5,10 @@
 //! GWO tunes on the nominal variant only, as the paper tunes offline on the model; the
 //! disturbed variant then shows how each gain set copes with what it was not tuned for.
 
-use crate::commands::{gwo_source, iteration_bar, OptimiserArgs};
+use crate::commands::{gwo_source, iteration_bar, OptimiserArgs, RobustArgs};
 use crate::simulation::{simulate, SimulationRun, SimulationSetup};
+use crate::sweep::stats::{Measure, Risk};
+use crate::sweep::{SourceInfo, SweepFile, SweepIdentity};
 use crate::table::PAPER_TABLE_3;
 use crate::tuning::{tune, TuningProblem};
 use anyhow::Context;
@@ -41,6 +43,14 @@ pub struct CompareArgs {
     /// Do not write the overlay plots.
     #[arg(long)]
     pub no_plots: bool,
+    /// With --robust N: also tune a robust GWO set per criterion on N draws, and rank every
+    /// column on a held-out sweep of other draws.
+    #[command(flatten)]
+    pub robust: RobustArgs,
+    /// Draws of the held-out sweep (draws N to N + this − 1 of the same seed, so none of
+    /// them was seen in tuning).
+    #[arg(long, default_value_t = 200, requires = "robust")]
+    pub held_out: u64,
 }
 
 /// The scenario with the paper's disturbance (eq. 43) added, named `<name>-disturbed`. For
@@ -61,12 +71,14 @@ pub fn disturbed_variant(nominal: &Scenario) -> Scenario {
 pub enum ContenderKind {
     /// A column of the paper's Tab. 3.
     Manual,
-    /// Tuned here by GWO on the nominal scenario.
+    /// Tuned here by GWO on the nominal scenario, or with `robust` on the risk over that many
+    /// sampled models.
     Gwo {
         criterion: Criterion,
         fitness: f64,
         evaluations: usize,
         convergence: Vec<f64>,
+        robust: Option<(usize, Risk)>,
     },
     /// The IT2 fuzzy scheduler.
     Fuzzy,
@@ -356,7 +368,7 @@ impl Comparison {
                         .filter(|&&i| {
                             matches!(
                                 self.contenders[i].kind,
-                                ContenderKind::Gwo { .. } | ContenderKind::Fuzzy
+                                ContenderKind::Gwo { robust: None, .. } | ContenderKind::Fuzzy
                             )
                         })
                         .position(|&i| i == f)
@@ -391,7 +403,8 @@ impl Comparison {
                     "label": c.label,
                     "kind": match c.kind {
                         ContenderKind::Manual => "manual",
-                        ContenderKind::Gwo { .. } => "gwo",
+                        ContenderKind::Gwo { robust: None, .. } => "gwo",
+                        ContenderKind::Gwo { robust: Some(_), .. } => "robust-gwo",
                         ContenderKind::Fuzzy => "fuzzy",
                     },
                     "gains": c.gains,
@@ -402,6 +415,7 @@ impl Comparison {
                     fitness,
                     evaluations,
                     convergence,
+                    robust,
                 } = &c.kind
                 {
                     value["gwo"] = serde_json::json!({
@@ -409,6 +423,10 @@ impl Comparison {
                         "fitness": fitness,
                         "evaluations": evaluations,
                         "convergence": convergence,
+                        "robust": robust.map(|(draws, risk)| serde_json::json!({
+                            "draws": draws,
+                            "risk": risk.name(),
+                        })),
                     });
                 }
                 value
@@ -521,9 +539,54 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<i32> {
                 fitness: result.evaluation.fitness,
                 evaluations: result.evaluations,
                 convergence: result.convergence,
+                robust: None,
             },
         ))
     })?;
+    let mut contenders = contenders;
+    let robust = args.robust.criterion(&nominal, config.seed)?;
+    if let Some((criterion, record)) = &robust {
+        let fuzzy_at = contenders.len() - 1;
+        for (i, problem) in problems.iter().enumerate() {
+            let mut problem = problem.clone();
+            problem.robust = Some(criterion.clone());
+            let label = format!("robust GWO {}", problem.criterion.name().to_uppercase());
+            let bar = iteration_bar(config.iterations, label.clone());
+            let result = tune(&problem, config, |_, best| {
+                bar.set_message(format!("{best:.6e}"));
+                bar.inc(1);
+            })?;
+            bar.finish_and_clear();
+            let g = result.gains;
+            let source = format!("{}-robust", gwo_source(problem.criterion));
+            let file = shared::GainFile {
+                k1: g.k1,
+                k2: g.k2,
+                t1: g.t1,
+                t2: g.t2,
+                source: Some(source.clone()),
+                robust: Some(record.clone()),
+            };
+            let path = dir.join(format!("{source}.toml"));
+            std::fs::write(&path, file.to_toml())
+                .with_context(|| format!("cannot write {}", path.display()))?;
+            contenders.insert(
+                fuzzy_at + i,
+                Contender {
+                    label,
+                    kind: ContenderKind::Gwo {
+                        criterion: problem.criterion,
+                        fitness: result.evaluation.fitness,
+                        evaluations: result.evaluations,
+                        convergence: result.convergence,
+                        robust: Some((criterion.draws.len(), criterion.risk)),
+                    },
+                    gains: Some(g),
+                    schedule: GainSchedule::Fixed,
+                },
+            );
+        }
+    }
     let tuning_s = started.elapsed().as_secs_f64();
     let variants = run_variants(&nominal, args.law, &contenders)?;
     let comparison = Comparison {
@@ -558,12 +621,29 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<i32> {
             .map(|p| format!(" --fuzzy-config {}", p.display()))
             .unwrap_or_default(),
     );
-    let markdown = comparison.markdown(&header);
+    let mut markdown = comparison.markdown(&header);
+    let mut json = comparison.to_json();
+    if robust.is_some() {
+        let held_out = held_out_sweep(args, &nominal, config.seed, &comparison.contenders)?;
+        let folder = dir.join("held-out");
+        crate::sweep::write_outputs(&held_out, &folder, !args.no_plots)?;
+        markdown.push_str(&held_out_markdown(&held_out));
+        json["held_out"] = serde_json::json!({
+            "folder": folder.display().to_string(),
+            "first_draw": held_out.draws.first().map(|d| d.draw),
+            "draws": held_out.draws.len(),
+            "seed": held_out.identity.seed,
+            "ranking": held_out_ranking(&held_out)
+                .into_iter()
+                .map(|(c, order)| (c.name().to_string(), serde_json::json!(order)))
+                .collect::<serde_json::Map<_, _>>(),
+        });
+    }
     let md_path = dir.join("compare.md");
     std::fs::write(&md_path, &markdown)
         .with_context(|| format!("cannot write {}", md_path.display()))?;
     let json_path = dir.join("compare.json");
-    let json = serde_json::to_string_pretty(&comparison.to_json())?;
+    let json = serde_json::to_string_pretty(&json)?;
     std::fs::write(&json_path, json + "\n")
         .with_context(|| format!("cannot write {}", json_path.display()))?;
     if !args.no_plots {
@@ -585,6 +665,98 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<i32> {
         dir.display()
     );
     Ok(0)
+}
+
+/// Every column on the draws after those the robust sets were tuned on.
+fn held_out_sweep(
+    args: &CompareArgs,
+    nominal: &Scenario,
+    optimiser_seed: u64,
+    contenders: &[Contender],
+) -> anyhow::Result<SweepFile> {
+    let r = &args.robust;
+    let tuned_on = r.robust.unwrap_or(0);
+    let spec = crate::sweep::resolve_uncertainty(r.uncertainty.as_deref(), r.delay_ms, nominal)?;
+    let seed = r.draw_seed.unwrap_or(optimiser_seed);
+    let draws: Vec<_> = (tuned_on..tuned_on + args.held_out)
+        .map(|i| spec.draw(nominal, seed, i))
+        .collect();
+    let bar = indicatif::ProgressBar::new((draws.len() * contenders.len()) as u64);
+    let results =
+        crate::sweep::run_draws(&draws, contenders, args.law, args.optimiser.threads, &bar)?;
+    bar.finish_and_clear();
+    let identity = SweepIdentity {
+        scenario: nominal.name.clone(),
+        scenario_toml: toml::to_string(nominal).context("serialising the scenario")?,
+        law: args.law.name().to_string(),
+        seed,
+        runs: tuned_on + args.held_out,
+        uncertainty: spec,
+        criterion: Measure::Iae,
+        sources: contenders
+            .iter()
+            .map(|c| SourceInfo {
+                label: c.label.clone(),
+                gains: c.gains,
+                scheduler: c.schedule.name().to_string(),
+            })
+            .collect(),
+    };
+    let draws = draws
+        .into_iter()
+        .map(|d| crate::sweep::DrawRecord {
+            draw: d.index,
+            values: d.values,
+        })
+        .collect();
+    Ok(SweepFile::assemble(identity, None, draws, results))
+}
+
+/// Per criterion, the columns by their held-out p90 (a failed p90 last), then by mean.
+fn held_out_ranking(sweep: &SweepFile) -> Vec<(Criterion, Vec<String>)> {
+    Criterion::ALL
+        .into_iter()
+        .map(|criterion| {
+            let m = Measure::from(criterion);
+            let mut order: Vec<&crate::sweep::SourceSummary> = sweep.summary.iter().collect();
+            let key = |s: &crate::sweep::SourceSummary| {
+                let st = &s.measures[m.name()];
+                (
+                    st.p90.unwrap_or(f64::INFINITY),
+                    st.mean.unwrap_or(f64::INFINITY),
+                )
+            };
+            order.sort_by(|a, b| {
+                let (ka, kb) = (key(a), key(b));
+                ka.0.total_cmp(&kb.0).then(ka.1.total_cmp(&kb.1))
+            });
+            (
+                criterion,
+                order.into_iter().map(|s| s.source.clone()).collect(),
+            )
+        })
+        .collect()
+}
+
+fn held_out_markdown(sweep: &SweepFile) -> String {
+    let first = sweep.draws.first().map_or(0, |d| d.draw);
+    let mut md = format!(
+        "\n## Held-out sweep: draws {first}–{} of seed {} (the robust sets were tuned on draws 0–{})\n\n",
+        first + sweep.draws.len() as u64 - 1,
+        sweep.identity.seed,
+        first.saturating_sub(1),
+    );
+    md.push_str(&crate::sweep::markdown(sweep));
+    md.push_str("\nRanking by held-out p90 (a column whose p90 run failed ranks last):\n\n");
+    for (criterion, order) in held_out_ranking(sweep) {
+        let _ = writeln!(
+            md,
+            "- {}: {}",
+            criterion.name().to_uppercase(),
+            order.join(" < ")
+        );
+    }
+    md
 }
 
 #[cfg(test)]

@@ -417,6 +417,7 @@ fn sources(args: &SweepArgs, nominal: &Scenario) -> anyhow::Result<Vec<Contender
                     fitness: result.evaluation.fitness,
                     evaluations: result.evaluations,
                     convergence: result.convergence,
+                    robust: None,
                 },
             ))
         })?;
@@ -585,10 +586,7 @@ fn sweep(args: &SweepArgs) -> anyhow::Result<i32> {
             .map(|c| SourceInfo {
                 label: c.label.clone(),
                 gains: c.gains,
-                scheduler: match c.schedule {
-                    GainSchedule::Fixed => "fixed".into(),
-                    GainSchedule::Fuzzy(_) => "fuzzy".into(),
-                },
+                scheduler: c.schedule.name().to_string(),
             })
             .collect(),
     };
