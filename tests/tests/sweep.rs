@@ -435,3 +435,53 @@ fn compare_robust_ranks_every_column_on_held_out_draws() {
         .unwrap()
         .contains("[robust"));
 }
+
+/// What can be checked here of the Slurm array job: the script, run as Slurm would run each
+/// task (its environment set by hand), writes shards that merge into the unsharded sweep.
+/// Slurm itself (sbatch, the array's scheduling, the dependency) is not available here.
+#[test]
+fn the_slurm_array_script_shards_a_sweep_that_merges_back() {
+    let (_t, root) = tmp("sweep-slurm");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/sweep-array.sbatch");
+    let args = [
+        "--scenario",
+        "slalom",
+        "--duration",
+        "1",
+        "--runs",
+        "7",
+        "--uncertainty",
+        "15",
+    ];
+    for k in 1..=3 {
+        let out = std::process::Command::new("bash")
+            .arg(&script)
+            .args(args)
+            .env("SLURM_ARRAY_TASK_ID", k.to_string())
+            .env("SLURM_ARRAY_TASK_COUNT", "3")
+            .env("SLURM_ARRAY_TASK_MIN", "1")
+            .env("SLURM_ARRAY_TASK_MAX", "3")
+            .env("SLURM_ARRAY_JOB_ID", "4242")
+            .env("SLURM_CPUS_PER_TASK", "1")
+            .env("TUNER", bin("tuner"))
+            .env("CLMR_LOG", "warn")
+            .current_dir(&root)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "task {k}: {}", text(&out));
+    }
+    let shards: Vec<String> = (1..=3)
+        .map(|k| {
+            root.join(format!("sweep-4242/shard-{k}"))
+                .display()
+                .to_string()
+        })
+        .collect();
+    let merged = root.join("merged").display().to_string();
+    let mut merge = vec!["sweep", "merge", "--no-plots", "--out", &merged];
+    merge.extend(shards.iter().map(String::as_str));
+    let out = run("tuner", &merge);
+    assert!(out.status.success(), "{}", text(&out));
+    sweep(&root.join("whole"), &args);
+    assert_eq!(bytes(&root.join("whole")), bytes(Path::new(&merged)));
+}
