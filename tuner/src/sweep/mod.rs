@@ -99,8 +99,8 @@ pub struct SweepArgs {
     /// Fuzzy configuration (TOML); implies --fuzzy.
     #[arg(long, value_name = "FILE")]
     pub fuzzy_config: Option<PathBuf>,
-    /// The manual set, the four GWO sets (tuned on the nominal scenario, as `tuner compare`
-    /// does) and the fuzzy scheduler, on the same draws.
+    /// The columns of `tuner compare` on the same draws: Tab. 3's three manual sets, the four GWO
+    /// sets (tuned here on the nominal scenario) and the fuzzy scheduler.
     #[arg(long)]
     pub compare: bool,
     /// Seed of the GWO runs of --compare.
@@ -405,7 +405,7 @@ fn sources(args: &SweepArgs, nominal: &Scenario) -> anyhow::Result<Vec<Contender
     };
     let mut out = Vec::new();
     if args.compare {
-        let mut all = contenders(scheduler()?, |criterion| {
+        let all = contenders(scheduler()?, |criterion| {
             let problem = TuningProblem::new(nominal.clone(), args.law, criterion);
             problem.validate().map_err(|e| e.in_file(COMMAND_LINE))?;
             let config = OptimiserArgs::default_with(args.gwo_seed, args.threads).config()?;
@@ -421,14 +421,6 @@ fn sources(args: &SweepArgs, nominal: &Scenario) -> anyhow::Result<Vec<Contender
                 },
             ))
         })?;
-        // The manual set of the paper's eq. 27 tuning is the one beside GWO and fuzzy; the
-        // other two manual columns of Tab. 3 are variations of it.
-        all.retain(|c| c.kind != ContenderKind::Manual || c.gains == Some(GainSet::PAPER_DEFAULT));
-        for c in &mut all {
-            if c.kind == ContenderKind::Manual {
-                c.label = "manual".into();
-            }
-        }
         out.extend(all);
     }
     for text in &args.gains {
