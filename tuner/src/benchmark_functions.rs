@@ -1,5 +1,8 @@
 //! The unimodal reference functions F1–F7 of the GWO paper (Mirjalili et al. 2014, Table 1),
 //! used to check the optimiser: 30 dimensions, minimum 0 (F7: 0 plus noise in [0, 1)).
+//!
+//! F6 follows the authors' code (`Get_Functions_details.m`), because that is what the paper's
+//! Table 2 results come from; the floored step function that Table 1 prints is `f6-step`.
 
 use crate::gwo::{Bounds, Objective};
 use rand::{Rng, SeedableRng};
@@ -40,11 +43,16 @@ pub fn rosenbrock(x: &[f64]) -> f64 {
         .sum()
 }
 
-/// F6: step, Σ ⌊x_i + 0.5⌋², as the paper's Table 1 writes it (minimum 0 on [−0.5, 0.5)ⁿ).
-///
-/// The authors' `Get_Functions_details.m` computes Σ |x_i + 0.5|² instead (no floor, minimum at
-/// x = −0.5); the paper's reported F6 results come from that variant, so they are not comparable
-/// with this one.
+/// F6 as the authors' `Get_Functions_details.m` computes it: Σ (x_i + 0.5)², a sphere shifted to
+/// x = −0.5. GWO's update pulls the pack towards the origin, so it never quite reaches the
+/// shifted minimum; that is why the paper reports 0.82 for F6 and not 0.
+pub fn shifted_sphere(x: &[f64]) -> f64 {
+    x.iter().map(|v| (v + 0.5).powi(2)).sum()
+}
+
+/// The step function Σ ⌊x_i + 0.5⌋² that the paper's Table 1 prints as F6 (minimum 0 on
+/// [−0.5, 0.5)ⁿ). Its plateaus are easy for GWO: it reaches exactly 0, so results on it cannot
+/// be set beside the paper's Table 2.
 pub fn step(x: &[f64]) -> f64 {
     x.iter().map(|v| (v + 0.5).floor().powi(2)).sum()
 }
@@ -90,11 +98,15 @@ pub enum BenchmarkFunction {
     F3,
     F4,
     F5,
+    /// The shifted sphere of the authors' code, [`shifted_sphere`].
     F6,
+    /// The floored step function of the paper's Table 1, [`step`].
+    F6Step,
     F7,
 }
 
 impl BenchmarkFunction {
+    /// F1–F7 as the paper's Table 2 results were computed (F6 the shifted sphere).
     pub const ALL: [Self; 7] = [
         Self::F1,
         Self::F2,
@@ -105,7 +117,19 @@ impl BenchmarkFunction {
         Self::F7,
     ];
 
-    /// "F1" … "F7".
+    /// Every function `--function` accepts: [`ALL`](Self::ALL) and the step variant of F6.
+    pub const SELECTABLE: [Self; 8] = [
+        Self::F1,
+        Self::F2,
+        Self::F3,
+        Self::F4,
+        Self::F5,
+        Self::F6,
+        Self::F6Step,
+        Self::F7,
+    ];
+
+    /// "F1" … "F7", and "F6-step".
     pub fn name(self) -> &'static str {
         match self {
             Self::F1 => "F1",
@@ -114,6 +138,7 @@ impl BenchmarkFunction {
             Self::F4 => "F4",
             Self::F5 => "F5",
             Self::F6 => "F6",
+            Self::F6Step => "F6-step",
             Self::F7 => "F7",
         }
     }
@@ -125,14 +150,15 @@ impl BenchmarkFunction {
             Self::F3 => "Schwefel 1.2",
             Self::F4 => "Schwefel 2.21",
             Self::F5 => "Rosenbrock",
-            Self::F6 => "step",
+            Self::F6 => "shifted sphere",
+            Self::F6Step => "step",
             Self::F7 => "quartic with noise",
         }
     }
 
-    /// Parses "F1" … "F7" (case-insensitive).
+    /// Parses "F1" … "F7" and "F6-step" (case-insensitive).
     pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL
+        Self::SELECTABLE
             .into_iter()
             .find(|f| f.name().eq_ignore_ascii_case(name))
     }
@@ -140,7 +166,7 @@ impl BenchmarkFunction {
     /// The search range `(lower, upper)` of every coordinate, as in the GWO paper.
     pub fn range(self) -> (f64, f64) {
         match self {
-            Self::F1 | Self::F3 | Self::F4 | Self::F6 => (-100.0, 100.0),
+            Self::F1 | Self::F3 | Self::F4 | Self::F6 | Self::F6Step => (-100.0, 100.0),
             Self::F2 => (-10.0, 10.0),
             Self::F5 => (-30.0, 30.0),
             Self::F7 => (-1.28, 1.28),
@@ -169,7 +195,8 @@ impl BenchmarkFunction {
             Self::F3 => schwefel_1_2(x),
             Self::F4 => schwefel_2_21(x),
             Self::F5 => rosenbrock(x),
-            Self::F6 => step(x),
+            Self::F6 => shifted_sphere(x),
+            Self::F6Step => step(x),
             Self::F7 => quartic_with_deterministic_noise(x, noise_seed),
         }
     }
@@ -213,6 +240,11 @@ mod tests {
         assert_eq!(rosenbrock(&x), 900.0 + 100.0 + 9.0);
         // ⌊0.9⌋ = 0, ⌊0⌋ = 0, ⌊2.1⌋ = 2, ⌊−2.2⌋ = −3
         assert_eq!(step(&[0.4, -0.5, 1.6, -2.7]), 0.0 + 0.0 + 4.0 + 9.0);
+        // (0.4 + 0.5)², 0², (1.5 + 0.5)², (−2.5 + 0.5)²: no floor
+        assert_eq!(
+            shifted_sphere(&[0.4, -0.5, 1.5, -2.5]),
+            0.9f64.powi(2) + 0.0 + 4.0 + 4.0
+        );
         assert_eq!(quartic(&x), 1.0 + 2.0 * 16.0 + 3.0 * 81.0);
     }
 
@@ -224,10 +256,14 @@ mod tests {
             BenchmarkFunction::F2,
             BenchmarkFunction::F3,
             BenchmarkFunction::F4,
-            BenchmarkFunction::F6,
+            BenchmarkFunction::F6Step,
         ] {
             assert_eq!(f.evaluate(&zero, 0), f.minimum(), "{}", f.name());
         }
+        let f6 = BenchmarkFunction::F6;
+        assert_eq!(f6.evaluate(&[-0.5; DIMENSION], 0), f6.minimum());
+        // The origin, where step is already at its minimum, is 30 × 0.25 off on the sphere.
+        assert_eq!(f6.evaluate(&zero, 0), 7.5);
         assert_eq!(BenchmarkFunction::F5.evaluate(&[1.0; DIMENSION], 0), 0.0);
         let noise = BenchmarkFunction::F7.evaluate(&zero, 0);
         assert!((0.0..1.0).contains(&noise));
@@ -269,11 +305,20 @@ mod tests {
             Some(BenchmarkFunction::F5)
         );
         assert_eq!(BenchmarkFunction::from_name("F8"), None);
+        assert_eq!(
+            BenchmarkFunction::from_name("f6-step"),
+            Some(BenchmarkFunction::F6Step)
+        );
+        assert_eq!(BenchmarkFunction::F6Step.range(), (-100.0, 100.0));
+        for f in BenchmarkFunction::SELECTABLE {
+            assert_eq!(BenchmarkFunction::from_name(f.name()), Some(f));
+        }
     }
 
     #[test]
     fn gwo_solves_every_function_near_its_minimum() {
         // Loose thresholds: this checks the wiring, the optimiser's precision is tested in gwo.
+        // F6 (shifted sphere): the paper's mean is 0.82, GWO stops short of x = −0.5.
         let limits = [1e-20, 1e-10, 1e-3, 1e-3, 29.0, 2.0, 0.02];
         for (f, limit) in BenchmarkFunction::ALL.into_iter().zip(limits) {
             let config = GwoConfig {
@@ -293,5 +338,27 @@ mod tests {
             };
             assert!(value < limit, "{}: {value:e}", f.name());
         }
+    }
+
+    #[test]
+    fn f6_is_not_solved_exactly_and_f6_step_is() {
+        // What the issue reported: the step variant reaches exactly 0, which is why the paper's
+        // 0.82 could not come from it; the shifted sphere stays strictly above 0.
+        let run = |f: BenchmarkFunction| {
+            let config = GwoConfig {
+                wolves: 30,
+                iterations: 500,
+                seed: 2,
+                threads: 0,
+            };
+            GreyWolfOptimiser::new(config, f.bounds(DIMENSION))
+                .unwrap()
+                .optimise(&f.objective(2))
+                .unwrap()
+                .best_fitness
+        };
+        assert_eq!(run(BenchmarkFunction::F6Step), 0.0);
+        let f6 = run(BenchmarkFunction::F6);
+        assert!(f6 > 1e-3 && f6 < 2.0, "{f6:e}");
     }
 }

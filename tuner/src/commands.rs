@@ -23,7 +23,7 @@ pub fn parse_criterion(text: &str) -> Result<Criterion, String> {
 
 fn parse_function(text: &str) -> Result<BenchmarkFunction, String> {
     BenchmarkFunction::from_name(text)
-        .ok_or_else(|| format!("unknown function `{text}`; expected f1 … f7"))
+        .ok_or_else(|| format!("unknown function `{text}`; expected f1 … f7 or f6-step"))
 }
 
 /// `lo,hi` of a bounds flag; the range checks are [`TuningProblem::validate`]'s.
@@ -333,7 +333,8 @@ pub fn gwo(args: &GwoArgs) -> anyhow::Result<i32> {
 
 #[derive(Debug, Args)]
 pub struct GwoBenchmarkArgs {
-    /// f1 … f7 (Mirjalili et al. 2014, Table 1).
+    /// f1 … f7 (Mirjalili et al. 2014, Table 1; f6 as the authors' code computes it, the shifted
+    /// sphere Σ (x + 0.5)²), or f6-step for the floored step function Table 1 prints.
     #[arg(long, value_parser = parse_function)]
     pub function: BenchmarkFunction,
     #[arg(long, default_value_t = crate::benchmark_functions::DIMENSION)]

@@ -282,6 +282,27 @@ fn gwo_benchmark_prints_its_result_as_json() {
     assert_eq!(doc["best_position"].as_array().unwrap().len(), 10);
     let best = doc["best_fitness"].as_f64().unwrap();
     assert!((0.0..1e-10).contains(&best), "{best}");
+
+    // The floored step function stays selectable beside F6, the shifted sphere.
+    let step = |function: &str| {
+        let stdout = ok(&tuner(
+            dir.path(),
+            &[
+                "gwo-benchmark",
+                "--function",
+                function,
+                "--dim",
+                "5",
+                "--wolves",
+                "10",
+                "--iterations",
+                "50",
+            ],
+        ));
+        serde_json::from_str::<Value>(&stdout).unwrap()
+    };
+    assert_eq!(step("f6-step")["function"], "F6-step");
+    assert_eq!(step("f6")["function"], "F6");
 }
 
 #[test]
