@@ -2,6 +2,7 @@
 
 use super::axes::{equal_aspect, Axis, LogScale};
 use super::legend::{draw_side_legend, legend_corner, side_legend_width, LegendEntry};
+use super::magnitude::magnitude_range;
 use super::panel::{Layout, MarkShape, Panel, Stroke};
 use super::style::{
     FONT, HEIGHT, LEGEND_FONT, MARGIN, MUTED, WIDTH, X_LABEL_AREA, X_LABEL_AREA_WITH_DESC,
@@ -37,6 +38,7 @@ pub(super) fn write_figure(
     layout: &Layout,
     side_legend: Option<&[LegendEntry]>,
 ) -> Result<(), PlotError> {
+    super::fonts::ensure_font()?;
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent)?;
     }
@@ -76,6 +78,15 @@ fn draw_figure(
         let last = i + 1 == panels.len();
         let x_desc = last.then_some(layout.x_label.as_str());
         let mut y = match panel.log_floor {
+            Some(_) if panel.magnitude => {
+                let ys: Vec<Vec<f64>> = panel
+                    .series
+                    .iter()
+                    .map(|s| s.points.iter().map(|p| p.1).collect())
+                    .collect();
+                let (lo, hi) = magnitude_range(ys.iter().map(Vec::as_slice));
+                Axis::Log(lo, hi)
+            }
             Some(floor) => Axis::log(panel.ys(), floor, 1.5),
             None => Axis::linear(panel.ys(), true),
         };

@@ -5,6 +5,7 @@ use super::axes::{fmt_sig, LIMIT};
 use super::decimation::{decimate, thin_path, MAX_POINTS};
 use super::drawing::{write_figure, write_time_pair};
 use super::legend::LegendEntry;
+use super::magnitude::{magnitude, magnitude_label};
 use super::panel::{Layout, Mark, MarkShape, Panel, Series, Stroke};
 use super::style::{color_of, CHANNEL, MUTED, PALETTE, REFERENCE};
 use super::PlotError;
@@ -201,7 +202,8 @@ pub fn write_latency_histogram(
 }
 
 /// Writes `{prefix}velocities.png`, `{prefix}errors.png`, `{prefix}torques.png` and
-/// `{prefix}gains.png` into `dir`, one colour per run, and returns their paths.
+/// `{prefix}gains.png` into `dir`, one colour per run, and returns their paths. The errors are
+/// drawn as |e| on a log axis (see [`magnitude_range`](super::magnitude_range)).
 pub fn write_overlay_plots(
     dir: &Path,
     runs: &[(String, &[TraceRow])],
@@ -263,15 +265,17 @@ pub fn write_overlay_plots(
     )?;
     written.push(path);
 
+    // |e| on a log axis: the sources differ by decades once the initial error has gone, which
+    // a linear axis set by that initial error of 1 flattens onto its zero line.
     let path = dir.join(format!("{prefix}errors.png"));
     let top = each_run(
-        Panel::new("e_v (m/s)").zero_line(),
-        |r| r.e[0],
+        Panel::new(&magnitude_label("e_v", "m/s")).magnitude_y(),
+        |r| magnitude(r.e[0]),
         Stroke::Solid,
     );
     let bottom = each_run(
-        Panel::new("e_ψ_dot (rad/s)").zero_line(),
-        |r| r.e[1],
+        Panel::new(&magnitude_label("e_ψ_dot", "rad/s")).magnitude_y(),
+        |r| magnitude(r.e[1]),
         Stroke::Solid,
     );
     write_time_pair(
@@ -678,9 +682,15 @@ mod tests {
                 ..*r
             })
             .collect();
+        // A run that tracks exactly: its |e| of 0 must reach the log axis as the floor.
+        let exact: Vec<TraceRow> = base
+            .iter()
+            .map(|r| TraceRow { e: [0.0; 2], ..*r })
+            .collect();
         let runs: Vec<(String, &[TraceRow])> = vec![
             ("SC continuous".into(), &base),
             ("SC discrete".into(), &smooth),
+            ("exact".into(), &exact),
             (
                 "SMC baseline with a deliberately long name that will not fit".into(),
                 &short,

@@ -13,7 +13,9 @@ mod axes;
 mod decimation;
 mod drawing;
 mod figures;
+mod fonts;
 mod legend;
+mod magnitude;
 mod panel;
 mod style;
 
@@ -21,6 +23,8 @@ pub use figures::{
     write_convergence_plot, write_latency_histogram, write_overlay_plots, write_replay_plot,
     write_run_plots, LatencySeries,
 };
+pub use fonts::FONT_ENV;
+pub use magnitude::{magnitude, magnitude_label, magnitude_range, MAGNITUDE_FLOOR};
 
 use plotters::drawing::DrawingAreaErrorKind;
 
@@ -32,6 +36,9 @@ pub enum PlotError {
     Drawing(String),
     #[error(transparent)]
     Io(#[from] std::io::Error),
+    /// No usable font for the text (the figures are not written without their labels).
+    #[error("cannot draw plot: {0}")]
+    Font(String),
 }
 
 impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for PlotError {

@@ -86,6 +86,8 @@ pub(super) struct Panel {
     pub(super) zero_line: bool,
     /// Lower clamp of a logarithmic y axis; `None` for a linear one.
     pub(super) log_floor: Option<f64>,
+    /// The y axis follows [`magnitude_range`](super::magnitude::magnitude_range).
+    pub(super) magnitude: bool,
 }
 
 impl Panel {
@@ -96,6 +98,7 @@ impl Panel {
             marks: Vec::new(),
             zero_line: false,
             log_floor: None,
+            magnitude: false,
         }
     }
 
@@ -116,6 +119,14 @@ impl Panel {
 
     pub(super) fn log_y(mut self, floor: f64) -> Self {
         self.log_floor = Some(floor);
+        self
+    }
+
+    /// A log y axis of magnitudes; the series must already hold
+    /// [`magnitude`](super::magnitude::magnitude)s.
+    pub(super) fn magnitude_y(mut self) -> Self {
+        self.log_floor = Some(super::magnitude::MAGNITUDE_FLOOR);
+        self.magnitude = true;
         self
     }
 
