@@ -8,6 +8,10 @@
 //! Nothing here panics on data: non-finite values are dropped, magnitudes are clamped to ±1e300
 //! so axis spans stay finite, a constant series gets a small nonzero span, and an empty plot is
 //! still written (with a "no data" note) so callers always get the same set of files.
+//!
+//! The text's font is a file read the first time a figure is drawn ([`FONT_ENV`] overrides the
+//! search), so a run that draws nothing reads no font and maps no font library. Magnitudes that
+//! sources are compared by go on a log axis by one rule, [`magnitude_range`].
 
 mod axes;
 mod decimation;
