@@ -8,12 +8,18 @@
 //! Nothing here panics on data: non-finite values are dropped, magnitudes are clamped to ±1e300
 //! so axis spans stay finite, a constant series gets a small nonzero span, and an empty plot is
 //! still written (with a "no data" note) so callers always get the same set of files.
+//!
+//! The text's font is a file read the first time a figure is drawn ([`FONT_ENV`] overrides the
+//! search), so a run that draws nothing reads no font and maps no font library. Magnitudes that
+//! sources are compared by go on a log axis by one rule, [`magnitude_range`].
 
 mod axes;
 mod decimation;
 mod drawing;
 mod figures;
+mod fonts;
 mod legend;
+mod magnitude;
 mod panel;
 mod style;
 mod sweep;
@@ -22,6 +28,8 @@ pub use figures::{
     write_convergence_plot, write_latency_histogram, write_overlay_plots, write_replay_plot,
     write_run_plots, LatencySeries,
 };
+pub use fonts::FONT_ENV;
+pub use magnitude::{magnitude, magnitude_label, magnitude_range, MAGNITUDE_FLOOR};
 pub use sweep::{write_sweep_plots, BoxSummary, SweepMeasure};
 
 use plotters::drawing::DrawingAreaErrorKind;
@@ -34,6 +42,9 @@ pub enum PlotError {
     Drawing(String),
     #[error(transparent)]
     Io(#[from] std::io::Error),
+    /// No usable font for the text (the figures are not written without their labels).
+    #[error("cannot draw plot: {0}")]
+    Font(String),
 }
 
 impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for PlotError {

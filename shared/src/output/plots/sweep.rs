@@ -63,6 +63,7 @@ impl BoxSummary {
 
 /// Writes `sweep_<measure>.png` for every measure into `dir`.
 pub fn write_sweep_plots(dir: &Path, measures: &[SweepMeasure]) -> Result<(), PlotError> {
+    super::fonts::ensure_font()?;
     for m in measures {
         write_box_plot(&dir.join(format!("sweep_{}.png", m.file_stem)), m)?;
     }
