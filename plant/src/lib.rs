@@ -6,14 +6,15 @@
 
 pub mod disturbance;
 pub mod faults;
+pub mod lanes;
 pub mod model;
 pub mod process;
 
 pub use disturbance::Disturbance;
 pub use faults::{FailSafe, FailSafeChange, PhysicsFaults};
 pub use model::{
-    distance_to_singularity, integrate_zoh, solve_2x2, state_derivative, Angle, Dynamics,
-    ModelConstants, RobotParameters, RobotState, Steering, RK4_SUBSTEPS,
+    distance_to_singularity, integrate_zoh, solve_2x2, state_derivative, zoh_stage_disturbances,
+    Angle, Dynamics, ModelConstants, RobotParameters, RobotState, Steering, RK4_SUBSTEPS,
 };
 
 use shared::{PlantOptions, Scenario};
@@ -170,7 +171,23 @@ impl Plant {
     }
 
     /// Advances one period with τ held. On error the state is left at the last good value.
+    ///
+    /// [`Plant::actuate`], the period's integration, then [`Plant::complete_step`]: an
+    /// integrator that advances several plants at once calls the two halves around its own.
     pub fn step(&mut self, tau: [f64; 2]) -> Result<(), PlantStop> {
+        let tau = self.actuate(tau)?;
+        let this = &*self;
+        let next = integrate_zoh(&self.params, &self.state, tau, self.time(), self.dt, |t| {
+            this.disturbance_at(t)
+        });
+        self.complete_step(next)
+    }
+
+    /// The first half of [`Plant::step`]: the torque the actuators hold over the coming period
+    /// when `tau` is commanded (faults, then the torque limit), or the refusal of a non-finite
+    /// one.
+    #[inline]
+    pub fn actuate(&mut self, tau: [f64; 2]) -> Result<[f64; 2], PlantStop> {
         let t0 = self.time();
         if !(tau[0].is_finite() && tau[1].is_finite()) {
             return Err(PlantStop::Diverged {
@@ -179,11 +196,19 @@ impl Plant {
             });
         }
         let tau = self.faults.actuate(t0, tau);
-        let tau = self.saturate(tau);
-        let this = &*self;
-        let mut next = integrate_zoh(&self.params, &self.state, tau, t0, self.dt, |t| {
-            this.disturbance_at(t)
-        });
+        Ok(self.saturate(tau))
+    }
+
+    /// d at the RK4 stage times of the coming period ([`zoh_stage_disturbances`]).
+    #[inline]
+    pub fn stage_disturbances(&self) -> [[[f64; 2]; 3]; RK4_SUBSTEPS as usize] {
+        zoh_stage_disturbances(self.time(), self.dt, |t| self.disturbance_at(t))
+    }
+
+    /// The second half of [`Plant::step`]: takes `next`, the integrated state at the period's
+    /// end, through the steering limit and the divergence and singularity checks.
+    #[inline]
+    pub fn complete_step(&mut self, mut next: RobotState) -> Result<(), PlantStop> {
         self.apply_steering_limit(&mut next);
         let t1 = (self.step + 1) as f64 * self.dt;
         if !next.is_finite() {

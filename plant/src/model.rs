@@ -87,6 +87,27 @@ impl Steering {
     }
 }
 
+/// How far from [`Angle::value`] [`Angle::sin_cos_near`] uses its series (rad).
+pub(crate) const NEAR_LIMIT: f64 = 0.1;
+
+/// The Taylor coefficients of sin δ / δ − 1 and 1 − cos δ, by powers of δ², signs alternating
+/// in the Horner forms of [`Angle::sin_cos_near`].
+pub(crate) const SIN_TAYLOR: [f64; 5] = [
+    1.0 / 6.0,
+    1.0 / 120.0,
+    1.0 / 5040.0,
+    1.0 / 362_880.0,
+    1.0 / 39_916_800.0,
+];
+pub(crate) const COS_TAYLOR: [f64; 6] = [
+    0.5,
+    1.0 / 24.0,
+    1.0 / 720.0,
+    1.0 / 40_320.0,
+    1.0 / 3_628_800.0,
+    1.0 / 479_001_600.0,
+];
+
 /// An angle with its sine and cosine, so that angles close to it need no libm call.
 ///
 /// Within one control period θ and ψ move by at most a few hundredths of a radian, and the
@@ -111,50 +132,42 @@ impl Angle {
     #[inline]
     pub fn sin_cos_near(&self, x: f64) -> (f64, f64) {
         let d = x - self.value;
-        if d.abs() > 0.1 {
+        if d.abs() > NEAR_LIMIT {
             return x.sin_cos();
         }
-        let d2 = d * d;
-        const S: [f64; 5] = [
-            1.0 / 6.0,
-            1.0 / 120.0,
-            1.0 / 5040.0,
-            1.0 / 362_880.0,
-            1.0 / 39_916_800.0,
-        ];
-        const C: [f64; 6] = [
-            0.5,
-            1.0 / 24.0,
-            1.0 / 720.0,
-            1.0 / 40_320.0,
-            1.0 / 3_628_800.0,
-            1.0 / 479_001_600.0,
-        ];
-        let sin_d = d * (1.0 - d2 * (S[0] - d2 * (S[1] - d2 * (S[2] - d2 * (S[3] - d2 * S[4])))));
-        let cos_d =
-            1.0 - d2 * (C[0] - d2 * (C[1] - d2 * (C[2] - d2 * (C[3] - d2 * (C[4] - d2 * C[5])))));
-        (
-            self.sin * cos_d + self.cos * sin_d,
-            self.cos * cos_d - self.sin * sin_d,
-        )
+        near_series(self.sin, self.cos, d)
     }
+}
+
+/// (sin x, cos x) from (sin x₀, cos x₀) and δ = x − x₀ by the series of
+/// [`Angle::sin_cos_near`], without its range check: the one expression the scalar and the
+/// batched integrators share, so that both round alike.
+#[inline(always)]
+pub(crate) fn near_series(sin0: f64, cos0: f64, d: f64) -> (f64, f64) {
+    const S: [f64; 5] = SIN_TAYLOR;
+    const C: [f64; 6] = COS_TAYLOR;
+    let d2 = d * d;
+    let sin_d = d * (1.0 - d2 * (S[0] - d2 * (S[1] - d2 * (S[2] - d2 * (S[3] - d2 * S[4])))));
+    let cos_d =
+        1.0 - d2 * (C[0] - d2 * (C[1] - d2 * (C[2] - d2 * (C[3] - d2 * (C[4] - d2 * C[5])))));
+    (sin0 * cos_d + cos0 * sin_d, cos0 * cos_d - sin0 * sin_d)
 }
 
 /// The parameter combinations of M, V_m and N, computed once per period instead of per stage.
 #[derive(Debug, Clone, Copy)]
 pub struct ModelConstants {
     /// m + 8 I_w / a².
-    m11: f64,
+    pub(crate) m11: f64,
     /// I_θ / d².
-    body_over_d2: f64,
+    pub(crate) body_over_d2: f64,
     /// 2 I_w / d.
-    wheel2_over_d: f64,
+    pub(crate) wheel2_over_d: f64,
     /// 2 I_w.
-    wheel2: f64,
+    pub(crate) wheel2: f64,
     /// 1 + 1/a.
-    n1: f64,
-    inv_d: f64,
-    inv_a: f64,
+    pub(crate) n1: f64,
+    pub(crate) inv_d: f64,
+    pub(crate) inv_a: f64,
 }
 
 impl ModelConstants {
@@ -393,6 +406,26 @@ pub fn integrate_zoh(
         s.v += (k1.v + k2.v * 2.0 + k3.v * 2.0 + k4.v) * (hs / 6.0);
     }
     s.into()
+}
+
+/// The disturbance at the stage times of [`integrate_zoh`] over the period [t0, t0 + h): for
+/// each substep j, d at t_j, t_j + h_s/2 and t_j + h_s, with t_j = t0 + j·h_s computed as the
+/// integrator computes it. For integrators that take d as numbers, not as a function.
+#[inline]
+pub fn zoh_stage_disturbances(
+    t0: f64,
+    h: f64,
+    disturbance: impl Fn(f64) -> [f64; 2],
+) -> [[[f64; 2]; 3]; RK4_SUBSTEPS as usize] {
+    let hs = h / RK4_SUBSTEPS as f64;
+    std::array::from_fn(|j| {
+        let t = t0 + j as f64 * hs;
+        [
+            disturbance(t),
+            disturbance(t + 0.5 * hs),
+            disturbance(t + hs),
+        ]
+    })
 }
 
 /// Distance of ψ from the nearest singular steering angle π/2 + nπ (DESIGN.md §2).

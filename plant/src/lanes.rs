@@ -1,0 +1,323 @@
+//! [`integrate_zoh`](crate::integrate_zoh) for [`LANES`] independent plants at once, one plant
+//! per lane of structure-of-arrays state, for the batched offline loop.
+//!
+//! Every lane performs the scalar integrator's IEEE operations in the scalar integrator's order
+//! (eq. 1 and 14 through M, V_m and N of eq. 13, RK4 in [`RK4_SUBSTEPS`] substeps, ZOH torque),
+//! so a lane's result equals [`integrate_zoh`](crate::integrate_zoh)'s to the bit: vector
+//! add, mul and div round as their scalar forms do, and Rust never fuses a mul and an add. The
+//! lanes differ in everything a run can change: parameters, period, torque, disturbance.
+//!
+//! The arithmetic is plain loops over `[f64; LANES]`, which the compiler vectorises; on
+//! x86-64 the same code is also compiled for AVX2 and AVX-512 and chosen at run time.
+
+use crate::model::{near_series, Angle, ModelConstants, NEAR_LIMIT, RK4_SUBSTEPS};
+use crate::RobotState;
+
+/// Plants integrated together: one AVX-512 register of f64, two of AVX2.
+pub const LANES: usize = 8;
+
+/// One number per lane.
+pub type Lanes = [f64; LANES];
+
+const SUBSTEPS: usize = RK4_SUBSTEPS as usize;
+
+/// [`ModelConstants`] of each lane.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LaneConstants {
+    m11: Lanes,
+    body_over_d2: Lanes,
+    wheel2_over_d: Lanes,
+    wheel2: Lanes,
+    n1: Lanes,
+    inv_d: Lanes,
+    inv_a: Lanes,
+}
+
+impl LaneConstants {
+    /// Gives lane `lane` the plant of `c`.
+    pub fn set(&mut self, lane: usize, c: &ModelConstants) {
+        self.m11[lane] = c.m11;
+        self.body_over_d2[lane] = c.body_over_d2;
+        self.wheel2_over_d[lane] = c.wheel2_over_d;
+        self.wheel2[lane] = c.wheel2;
+        self.n1[lane] = c.n1;
+        self.inv_d[lane] = c.inv_d;
+        self.inv_a[lane] = c.inv_a;
+    }
+}
+
+/// The states of the lanes, or their rates (q̇, V̇).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LaneStates {
+    pub q: [Lanes; 5],
+    pub v: [Lanes; 2],
+}
+
+impl LaneStates {
+    pub fn set(&mut self, lane: usize, s: &RobotState) {
+        for (q, x) in self.q.iter_mut().zip(s.q) {
+            q[lane] = x;
+        }
+        for (v, x) in self.v.iter_mut().zip(s.v) {
+            v[lane] = x;
+        }
+    }
+
+    pub fn get(&self, lane: usize) -> RobotState {
+        RobotState {
+            q: std::array::from_fn(|j| self.q[j][lane]),
+            v: std::array::from_fn(|j| self.v[j][lane]),
+        }
+    }
+}
+
+/// What each lane's period needs besides its state: the held torque, the period h and the
+/// disturbance at the stage times ([`zoh_stage_disturbances`](crate::zoh_stage_disturbances)).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LanePeriod {
+    pub tau: [Lanes; 2],
+    pub h: Lanes,
+    /// `d[j][s][i]`: substep j, stage time s (t_j, t_j + h_s/2, t_j + h_s), channel i.
+    pub d: [[[Lanes; 2]; 3]; SUBSTEPS],
+}
+
+impl LanePeriod {
+    pub fn set(&mut self, lane: usize, tau: [f64; 2], h: f64, d: &[[[f64; 2]; 3]; SUBSTEPS]) {
+        self.tau[0][lane] = tau[0];
+        self.tau[1][lane] = tau[1];
+        self.h[lane] = h;
+        for (lanes, values) in self.d.iter_mut().zip(d) {
+            for (l, v) in lanes.iter_mut().zip(values) {
+                l[0][lane] = v[0];
+                l[1][lane] = v[1];
+            }
+        }
+    }
+}
+
+/// One control period of every lane: `states` goes from t0 to t0 + h, as
+/// [`integrate_zoh`](crate::integrate_zoh) takes each lane's state.
+pub fn integrate_zoh_lanes(c: &LaneConstants, states: &mut LaneStates, period: &LanePeriod) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F, checked just above.
+            return unsafe { integrate_avx512(c, states, period) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            return unsafe { integrate_avx2(c, states, period) };
+        }
+    }
+    integrate(c, states, period)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn integrate_avx512(c: &LaneConstants, states: &mut LaneStates, period: &LanePeriod) {
+    integrate(c, states, period)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn integrate_avx2(c: &LaneConstants, states: &mut LaneStates, period: &LanePeriod) {
+    integrate(c, states, period)
+}
+
+/// θ or ψ of each lane at the period's start, with its sine and cosine ([`Angle`]).
+#[derive(Clone, Copy)]
+struct LaneAngles {
+    value: Lanes,
+    sin: Lanes,
+    cos: Lanes,
+}
+
+impl LaneAngles {
+    /// One libm call per lane and period, as the scalar integrator makes.
+    #[inline(always)]
+    fn new(value: &Lanes) -> Self {
+        let mut a = LaneAngles {
+            value: *value,
+            sin: [0.0; LANES],
+            cos: [0.0; LANES],
+        };
+        for i in 0..LANES {
+            (a.sin[i], a.cos[i]) = value[i].sin_cos();
+        }
+        a
+    }
+
+    /// [`Angle::sin_cos_near`] of each lane: the series in vector form while every lane is
+    /// near its angle, the scalar function lane by lane (with its libm fallback) otherwise.
+    #[inline(always)]
+    fn sin_cos_near(&self, x: &Lanes) -> (Lanes, Lanes) {
+        let (mut sin, mut cos) = ([0.0; LANES], [0.0; LANES]);
+        let mut far = false;
+        for i in 0..LANES {
+            far |= (x[i] - self.value[i]).abs() > NEAR_LIMIT;
+        }
+        if far {
+            for i in 0..LANES {
+                let angle = Angle {
+                    value: self.value[i],
+                    sin: self.sin[i],
+                    cos: self.cos[i],
+                };
+                (sin[i], cos[i]) = angle.sin_cos_near(x[i]);
+            }
+        } else {
+            for i in 0..LANES {
+                (sin[i], cos[i]) = near_series(self.sin[i], self.cos[i], x[i] - self.value[i]);
+            }
+        }
+        (sin, cos)
+    }
+}
+
+/// The RK4 substeps of [`integrate_zoh`](crate::integrate_zoh), lane-wise.
+#[inline(always)]
+fn integrate(c: &LaneConstants, states: &mut LaneStates, period: &LanePeriod) {
+    let theta = LaneAngles::new(&states.q[2]);
+    let psi = LaneAngles::new(&states.q[3]);
+    let mut hs = [0.0; LANES];
+    let mut half = [0.0; LANES];
+    let mut sixth = [0.0; LANES];
+    for i in 0..LANES {
+        hs[i] = period.h[i] / RK4_SUBSTEPS as f64;
+        half[i] = 0.5 * hs[i];
+        sixth[i] = hs[i] / 6.0;
+    }
+    let mut s = *states;
+    for [d_t, d_mid, d_end] in &period.d {
+        let f = |x: &LaneStates, d: &[Lanes; 2]| derivative(c, &theta, &psi, x, &period.tau, d);
+        let k1 = f(&s, d_t);
+        let k2 = f(&axpy(&s, &half, &k1), d_mid);
+        let k3 = f(&axpy(&s, &half, &k2), d_mid);
+        let k4 = f(&axpy(&s, &hs, &k3), d_end);
+        let combine = |x: &mut Lanes, k1: &Lanes, k2: &Lanes, k3: &Lanes, k4: &Lanes| {
+            for i in 0..LANES {
+                x[i] += (k1[i] + k2[i] * 2.0 + k3[i] * 2.0 + k4[i]) * sixth[i];
+            }
+        };
+        for j in 0..5 {
+            combine(&mut s.q[j], &k1.q[j], &k2.q[j], &k3.q[j], &k4.q[j]);
+        }
+        for j in 0..2 {
+            combine(&mut s.v[j], &k1.v[j], &k2.v[j], &k3.v[j], &k4.v[j]);
+        }
+    }
+    *states = s;
+}
+
+/// s + h·k.
+#[inline(always)]
+fn axpy(s: &LaneStates, h: &Lanes, k: &LaneStates) -> LaneStates {
+    let mut out = *s;
+    for (o, k) in out
+        .q
+        .iter_mut()
+        .chain(out.v.iter_mut())
+        .zip(k.q.iter().chain(&k.v))
+    {
+        for i in 0..LANES {
+            o[i] += k[i] * h[i];
+        }
+    }
+    out
+}
+
+/// q̇ = S(q)V and V̇ = M⁻¹(Nτ − V_mV) + d (eq. 1, 13, 14), as `derivative_near` in model.rs.
+#[inline(always)]
+fn derivative(
+    c: &LaneConstants,
+    theta: &LaneAngles,
+    psi: &LaneAngles,
+    s: &LaneStates,
+    tau: &[Lanes; 2],
+    d: &[Lanes; 2],
+) -> LaneStates {
+    let (sin_psi, cos_psi) = psi.sin_cos_near(&s.q[3]);
+    let (sin_theta, cos_theta) = theta.sin_cos_near(&s.q[2]);
+    let mut k = LaneStates::default();
+    for i in 0..LANES {
+        let sec = 1.0 / cos_psi[i];
+        let tan = sin_psi[i] * sec;
+        let sec2 = sec * sec;
+        let (v, psi_dot) = (s.v[0][i], s.v[1][i]);
+        // M (eq. 13), symmetric.
+        let m11 = c.m11[i] + c.body_over_d2[i] * tan * tan;
+        let m12 = c.wheel2_over_d[i] * tan;
+        let m22 = c.wheel2[i];
+        // V_m (eq. 13): its second column is zero, but multiplied out as the matrix product
+        // of the scalar model does, so that signed zeros round alike.
+        let c11 = c.body_over_d2[i] * tan * sec2 * psi_dot;
+        let c21 = c.wheel2_over_d[i] * sec2 * psi_dot;
+        let n1 = c.n1[i] + sin_psi[i] * sin_psi[i];
+        let rhs0 = n1 * tau[0][i] - (c11 * v + 0.0 * psi_dot);
+        let rhs1 = 1.0 * tau[1][i] - (c21 * v + 0.0 * psi_dot);
+        // Cramer's rule, as `solve_2x2`.
+        let det = m11 * m22 - m12 * m12;
+        k.v[0][i] = (m22 * rhs0 - m12 * rhs1) / det + d[0][i];
+        k.v[1][i] = (m11 * rhs1 - m12 * rhs0) / det + d[1][i];
+        k.q[0][i] = v * cos_theta[i];
+        k.q[1][i] = v * sin_theta[i];
+        k.q[2][i] = v * tan * c.inv_d[i];
+        k.q[3][i] = psi_dot;
+        k.q[4][i] = v * c.inv_a[i];
+    }
+    k
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{integrate_zoh, zoh_stage_disturbances, RobotParameters};
+
+    /// Debug form: prints every f64 so that it reads back bit for bit, signed zeros included.
+    fn bits(s: &RobotState) -> String {
+        format!("{s:?}")
+    }
+
+    #[test]
+    fn every_lane_equals_the_scalar_integrator_to_the_bit() {
+        let mut c = LaneConstants::default();
+        let mut states = LaneStates::default();
+        let mut period = LanePeriod::default();
+        let mut expected = Vec::new();
+        for lane in 0..LANES {
+            let x = lane as f64;
+            let p = RobotParameters {
+                mass: 10.0 * (1.0 + 0.05 * x),
+                inertia_body: 2.0 * (1.0 - 0.03 * x),
+                inertia_wheel: 0.1 + 0.01 * x,
+                wheelbase: 0.5 + 0.02 * x,
+                wheel_radius: 0.1 + 0.005 * x,
+            };
+            // Lane 3 steers fast enough that the stages leave the series' range; lane 5
+            // starts at rest with signed zeros.
+            let start = RobotState {
+                q: [0.1 * x, -0.2, 0.3 * x, 0.2 - 0.1 * x, x],
+                v: if lane == 5 {
+                    [-0.0, 0.0]
+                } else {
+                    [1.0 + x, if lane == 3 { 150.0 } else { -0.5 + 0.1 * x }]
+                },
+            };
+            let tau = [20.0 * x - 50.0, 3.0 - x];
+            let h = if lane == 2 { 2e-3 } else { 1e-3 };
+            let t0 = 0.37 + x;
+            let dist = move |t: f64| [(3.0 * t).sin() * x, (2.0 * t).cos()];
+            expected.push(integrate_zoh(&p, &start, tau, t0, h, dist));
+            c.set(lane, &ModelConstants::new(&p));
+            states.set(lane, &start);
+            period.set(lane, tau, h, &zoh_stage_disturbances(t0, h, dist));
+        }
+        for integrator in [integrate_zoh_lanes, integrate] {
+            let mut s = states;
+            integrator(&c, &mut s, &period);
+            for (lane, e) in expected.iter().enumerate() {
+                assert_eq!(bits(&s.get(lane)), bits(e), "lane {lane}");
+            }
+        }
+    }
+}
