@@ -1,6 +1,7 @@
 //! Offline work on the model: closed-loop simulation, gain scheduling, the grey wolf optimiser
 //! and tuning, comparisons with the paper's tables; the `tuner` CLI.
 
+pub mod batch;
 pub mod benchmark_functions;
 pub mod cli;
 pub mod commands;
@@ -11,7 +12,8 @@ pub mod simulation;
 pub mod table;
 pub mod tuning;
 
+pub use batch::{simulate_batch, simulate_batch_while};
 pub use controller::schedule::{load_fuzzy_config, scheduled_gains, GainSchedule};
 /// The figures every run writes; they live with the run outputs the supervisor shares.
 pub use shared::output::plots;
-pub use simulation::{simulate, SimulationRun, SimulationSetup};
+pub use simulation::{simulate, simulate_while, Continue, SimulationRun, SimulationSetup};

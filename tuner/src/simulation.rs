@@ -9,7 +9,7 @@
 //! [`controller::schedule`].
 
 use controller::{velocity_error, Controller, GainSchedule, LawKind};
-use plant::{FailSafe, Plant, DEFAULT_FAILSAFE_AFTER};
+use plant::{FailSafe, Plant, PlantStop, DEFAULT_FAILSAFE_AFTER};
 use shared::contract::faults::FaultMonitor;
 use shared::contract::report::FaultRecord;
 use shared::{
@@ -82,50 +82,95 @@ pub fn simulate_while(
     setup: &SimulationSetup,
     mut after_cycle: impl FnMut(&MetricsAccumulator) -> Continue,
 ) -> Result<SimulationRun, FieldError> {
-    let scenario = &setup.scenario;
-    let mut controller = Controller::new(setup.law, setup.gains, scenario)?;
-    let mut plant = Plant::new(scenario);
-    let cycles = scenario.cycles();
-    let mut metrics = MetricsAccumulator::for_scenario(scenario);
-    let mut trace = Vec::with_capacity(if setup.record_trace {
-        cycles as usize
-    } else {
-        0
-    });
-    let mut outcome = Outcome {
-        status: Status::Completed,
-        message: format!("completed {cycles} periods"),
-        t_s: cycles as f64 * scenario.dt_s,
-    };
-    let mut updates = GainUpdates::default();
-    let mut scheduled: Option<GainSet> = None;
+    let mut run = ClosedLoop::new(setup)?;
+    while let Some(tau) = run.control() {
+        let step = run.plant.step(tau);
+        run.after_step(step, &mut after_cycle);
+    }
+    Ok(run.finish())
+}
+
+/// One run of the closed loop, cycle by cycle: [`ClosedLoop::control`] up to the torque sent to
+/// the plant, the plant's step, then [`ClosedLoop::after_step`]. [`simulate_while`] steps the
+/// plant with [`Plant::step`]; the batched loop ([`crate::batch`]) integrates many plants at
+/// once between [`Plant::actuate`] and [`Plant::complete_step`]. Everything else a cycle does is
+/// this code for both, which is why a batch equals the scalar loop.
+pub(crate) struct ClosedLoop<'s> {
+    setup: &'s SimulationSetup,
+    controller: Controller,
+    pub(crate) plant: Plant,
+    cycles: u64,
+    /// The cycle under way.
+    k: u64,
+    metrics: MetricsAccumulator,
+    trace: Vec<TraceRow>,
+    /// Set when the run has ended before its horizon.
+    outcome: Option<Outcome>,
+    updates: GainUpdates,
+    scheduled: Option<GainSet>,
     // The plant process's fail-safe and the supervisor's fault monitor, cycle for cycle.
-    let mut failsafe = FailSafe::new(DEFAULT_FAILSAFE_AFTER);
-    let mut monitor = FaultMonitor::for_scenario(scenario);
-    for k in 0..cycles {
+    failsafe: FailSafe,
+    monitor: FaultMonitor,
+}
+
+impl<'s> ClosedLoop<'s> {
+    /// Refuses gains the law cannot use.
+    pub(crate) fn new(setup: &'s SimulationSetup) -> Result<Self, FieldError> {
+        let scenario = &setup.scenario;
+        let controller = Controller::new(setup.law, setup.gains, scenario)?;
+        let cycles = scenario.cycles();
+        Ok(Self {
+            setup,
+            controller,
+            plant: Plant::new(scenario),
+            cycles,
+            k: 0,
+            metrics: MetricsAccumulator::for_scenario(scenario),
+            trace: Vec::with_capacity(if setup.record_trace {
+                cycles as usize
+            } else {
+                0
+            }),
+            outcome: None,
+            updates: GainUpdates::default(),
+            scheduled: None,
+            failsafe: FailSafe::new(DEFAULT_FAILSAFE_AFTER),
+            monitor: FaultMonitor::for_scenario(scenario),
+        })
+    }
+
+    /// The current cycle up to the plant's step: the torque to command over the period, or
+    /// `None` once the run has ended (horizon reached, or stopped).
+    #[inline]
+    pub(crate) fn control(&mut self) -> Option<[f64; 2]> {
+        if self.outcome.is_some() || self.k >= self.cycles {
+            return None;
+        }
         // The set chosen from the previous cycle's errors, at this cycle's start.
-        if let Some(gains) = scheduled.take() {
-            match controller.set_gains(gains, false) {
-                Ok(()) => updates.applied += 1,
-                Err(_) => updates.refused += 1,
+        if let Some(gains) = self.scheduled.take() {
+            match self.controller.set_gains(gains, false) {
+                Ok(()) => self.updates.applied += 1,
+                Err(_) => self.updates.refused += 1,
             }
         }
+        let plant = &self.plant;
         let sample = plant.sample();
-        let out = controller.compute(sample.step, &sample.sensed());
+        let out = self.controller.compute(sample.step, &sample.sensed());
         if !out.is_finite() {
-            outcome = Outcome {
+            self.outcome = Some(Outcome {
                 status: Status::Diverged,
                 message: format!(
                     "the law produced a non-finite torque at t = {:.3} s",
                     sample.t_s
                 ),
                 t_s: sample.t_s,
-            };
-            break;
+            });
+            return None;
         }
-        metrics.record(sample.t_s, out.e, sample.state.v, out.tau, out.lyapunov);
-        if setup.record_trace {
-            trace.push(TraceRow::of_cycle(
+        self.metrics
+            .record(sample.t_s, out.e, sample.state.v, out.tau, out.lyapunov);
+        if self.setup.record_trace {
+            self.trace.push(TraceRow::of_cycle(
                 sample.t_s,
                 &sample.state.q,
                 sample.state.v,
@@ -133,38 +178,59 @@ pub fn simulate_while(
                 &out,
             ));
         }
-        scheduled = setup.schedule.next_gains(out.e);
-        if !monitor.is_empty() {
+        self.scheduled = self.setup.schedule.next_gains(out.e);
+        if !self.monitor.is_empty() {
             let e_true = velocity_error(out.v_d, sample.state.v);
-            monitor.observe(sample.t_s, e_true, failsafe.is_active(), |_, _| {});
+            self.monitor
+                .observe(sample.t_s, e_true, self.failsafe.is_active(), |_, _| {});
         }
         if plant.torque_lost() {
-            failsafe.missing();
+            self.failsafe.missing();
         } else {
-            failsafe.fresh(out.tau);
+            self.failsafe.fresh(out.tau);
         }
-        if let Err(stop) = plant.step(failsafe.torque(&plant)) {
-            outcome = stop.outcome();
-            break;
+        Some(self.failsafe.torque(plant))
+    }
+
+    /// The rest of the cycle once the plant has stepped (or refused to): a stop ends the run
+    /// with the plant's outcome, otherwise `after_cycle` may end it `aborted`.
+    #[inline]
+    pub(crate) fn after_step(
+        &mut self,
+        step: Result<(), PlantStop>,
+        after_cycle: impl FnOnce(&MetricsAccumulator) -> Continue,
+    ) {
+        if let Err(stop) = step {
+            self.outcome = Some(stop.outcome());
+            return;
         }
-        if k + 1 < cycles && after_cycle(&metrics) == Continue::Stop {
-            let t_s = plant.time();
-            outcome = Outcome {
+        if self.k + 1 < self.cycles && after_cycle(&self.metrics) == Continue::Stop {
+            let t_s = self.plant.time();
+            self.outcome = Some(Outcome {
                 status: Status::Aborted,
                 message: format!("stopped by the caller at t = {t_s:.3} s"),
                 t_s,
-            };
-            break;
+            });
+        }
+        self.k += 1;
+    }
+
+    pub(crate) fn finish(self) -> SimulationRun {
+        let cycles = self.cycles;
+        let dt = self.setup.scenario.dt_s;
+        SimulationRun {
+            outcome: self.outcome.unwrap_or_else(|| Outcome {
+                status: Status::Completed,
+                message: format!("completed {cycles} periods"),
+                t_s: cycles as f64 * dt,
+            }),
+            metrics: self.metrics.finish(),
+            cycles: self.plant.step_index(),
+            trace: self.trace,
+            gain_updates: self.updates,
+            faults: self.monitor.records().to_vec(),
         }
     }
-    Ok(SimulationRun {
-        outcome,
-        metrics: metrics.finish(),
-        cycles: plant.step_index(),
-        trace,
-        gain_updates: updates,
-        faults: monitor.records().to_vec(),
-    })
 }
 
 #[cfg(test)]

@@ -1,0 +1,99 @@
+//! The offline closed loop for many runs at once: [`simulate_batch`] and
+//! [`simulate_batch_while`] give each setup the [`SimulationRun`] that [`simulate`](crate::simulate)
+//! and [`simulate_while`](crate::simulate_while) give it, bit for bit, at a fraction of the cost per run.
+//!
+//! The plants of up to [`LANES`] runs are integrated together, one run per lane of
+//! structure-of-arrays state ([`plant::lanes`]), which performs every lane's RK4 stages (eq. 1,
+//! 13, 14; DESIGN.md §2) in the scalar integrator's operation order. Everything else a cycle
+//! does (the law, the fuzzy schedule, the sensor, actuator and disturbance faults, the
+//! fail-safe, the fault monitor, the metrics, the trace) is the scalar loop's own code, run per
+//! lane ([`ClosedLoop`]). A run that ends (completed, diverged, singular, stopped) hands its
+//! lane to the next setup, so the lanes stay full until the setups run out.
+//!
+//! Any setup may be batched: the runs may differ in scenario (plant parameters, period,
+//! horizon, disturbances, faults, initial state), law, gains and schedule. Process faults are
+//! ignored, as [`simulate`](crate::simulate) ignores them.
+//!
+//! Single-threaded: a caller with many setups parallelises over chunks of them.
+
+use crate::simulation::{ClosedLoop, Continue, SimulationRun, SimulationSetup};
+use plant::lanes::{integrate_zoh_lanes, LaneConstants, LanePeriod, LaneStates, LANES};
+use plant::ModelConstants;
+use shared::{FieldError, MetricsAccumulator};
+
+/// [`simulate`](crate::simulate) of every setup: element i equals `simulate(&setups[i])`.
+pub fn simulate_batch(setups: &[SimulationSetup]) -> Vec<Result<SimulationRun, FieldError>> {
+    simulate_batch_while(setups, |_, _| Continue::Yes)
+}
+
+/// [`simulate_while`](crate::simulate_while) of every setup, with `after_cycle(i, metrics)` asked after each
+/// completed cycle of setup i: element i equals `simulate_while(&setups[i], |m|
+/// after_cycle(i, m))` as long as `after_cycle` answers each run from that run's metrics alone
+/// (the calls of different runs interleave).
+pub fn simulate_batch_while(
+    setups: &[SimulationSetup],
+    mut after_cycle: impl FnMut(usize, &MetricsAccumulator) -> Continue,
+) -> Vec<Result<SimulationRun, FieldError>> {
+    let mut results: Vec<Option<Result<SimulationRun, FieldError>>> =
+        (0..setups.len()).map(|_| None).collect();
+    let mut pending = setups.iter().enumerate();
+    let mut lanes: [Option<(usize, ClosedLoop)>; LANES] = std::array::from_fn(|_| None);
+    let mut constants = LaneConstants::default();
+    let mut states = LaneStates::default();
+    let mut period = LanePeriod::default();
+    loop {
+        let mut active = [false; LANES];
+        for (lane, slot) in lanes.iter_mut().enumerate() {
+            // Until the lane holds a run whose plant is to step, or no setup is left.
+            loop {
+                let Some((i, run)) = slot else {
+                    let Some((i, setup)) = pending.next() else {
+                        break;
+                    };
+                    match ClosedLoop::new(setup) {
+                        Ok(run) => {
+                            constants.set(lane, &ModelConstants::new(run.plant.parameters()));
+                            *slot = Some((i, run));
+                        }
+                        Err(refused) => results[i] = Some(Err(refused)),
+                    }
+                    continue;
+                };
+                let Some(tau) = run.control() else {
+                    let (i, run) = slot.take().expect("the lane holds a run");
+                    results[i] = Some(Ok(run.finish()));
+                    continue;
+                };
+                match run.plant.actuate(tau) {
+                    Ok(applied) => {
+                        let plant = &run.plant;
+                        states.set(lane, &plant.state());
+                        period.set(lane, applied, plant.dt(), &plant.stage_disturbances());
+                        active[lane] = true;
+                        break;
+                    }
+                    // The run has ended; the next pass through the loop collects it.
+                    Err(stop) => {
+                        let i = *i;
+                        run.after_step(Err(stop), |m| after_cycle(i, m));
+                    }
+                }
+            }
+        }
+        if !active.contains(&true) {
+            break;
+        }
+        integrate_zoh_lanes(&constants, &mut states, &period);
+        for (lane, slot) in lanes.iter_mut().enumerate() {
+            if let (true, Some((i, run))) = (active[lane], slot) {
+                let step = run.plant.complete_step(states.get(lane));
+                let i = *i;
+                run.after_step(step, |m| after_cycle(i, m));
+            }
+        }
+    }
+    results
+        .into_iter()
+        .map(|r| r.expect("every setup was run"))
+        .collect()
+}
