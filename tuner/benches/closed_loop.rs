@@ -1,12 +1,17 @@
 //! One 10 s closed-loop `slalom` simulation: 10,000 periods of plant (RK4, 4 substeps), law
 //! `sc` or `sc-discrete` and online metrics, no trace; and the same with the IT2 fuzzy scheduler
-//! choosing the gains every period. BENCHMARKS.md records the figures.
+//! choosing the gains every period; and 64 different such runs (plants, disturbances, gains) in
+//! one `simulate_batch`. BENCHMARKS.md records the figures.
 
 use controller::fuzzy::{FuzzyConfig, It2FuzzyScheduler};
 use controller::LawKind;
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
 use shared::{GainSet, Scenario};
-use tuner::{simulate, GainSchedule, SimulationSetup};
+use tuner::{simulate, simulate_batch, GainSchedule, SimulationSetup};
+
+#[path = "common/setups.rs"]
+mod setups;
+use setups::batch_setups;
 
 fn closed_loop(c: &mut Criterion) {
     let mut group = c.benchmark_group("closed_loop");
@@ -32,6 +37,15 @@ fn closed_loop(c: &mut Criterion) {
         group.throughput(Throughput::Elements(setup.scenario.cycles()));
         group.bench_function(name, |b| b.iter(|| simulate(black_box(&setup)).unwrap()));
     }
+    // 64 different runs in one batch: plant parameters within ±20 %, the paper's disturbance
+    // at its own gain, its own initial state and gains (the sc law's slalom, no trace).
+    let setups = batch_setups(64);
+    group.throughput(Throughput::Elements(
+        setups.iter().map(|s| s.scenario.cycles()).sum(),
+    ));
+    group.bench_function("slalom_10s_sc_batch", |b| {
+        b.iter(|| simulate_batch(black_box(&setups)))
+    });
     group.finish();
 }
 

@@ -29,6 +29,15 @@ pub trait Objective: Sync {
         let _ = cutoff;
         self.evaluate(x)
     }
+
+    /// [`Objective::evaluate_below`] of each position, in order: the optimiser hands an
+    /// objective a share of the round at once, so that one that evaluates many positions
+    /// together (a batched simulation) can. The values must be those of `evaluate_below`, one
+    /// by one, for the run not to depend on how the round is shared. The default maps
+    /// `evaluate_below`.
+    fn evaluate_batch_below(&self, xs: &[&[f64]], cutoff: f64) -> Vec<f64> {
+        xs.iter().map(|x| self.evaluate_below(x, cutoff)).collect()
+    }
 }
 
 /// An objective with its cutoffs ignored: every evaluation runs in full. For measuring what
@@ -39,6 +48,11 @@ pub struct FullEvaluation<'o, O: ?Sized>(pub &'o O);
 impl<O: Objective + ?Sized> Objective for FullEvaluation<'_, O> {
     fn evaluate(&self, x: &[f64]) -> f64 {
         self.0.evaluate(x)
+    }
+
+    /// Without a cutoff, but batched as the objective batches.
+    fn evaluate_batch_below(&self, xs: &[&[f64]], _cutoff: f64) -> Vec<f64> {
+        self.0.evaluate_batch_below(xs, f64::INFINITY)
     }
 }
 
@@ -266,7 +280,8 @@ impl GreyWolfOptimiser {
             );
         }
         let scoped = crossbeam::scope(|scope| {
-            let pool = EvaluationPool::start(scope, objective, dim, threads);
+            let share = self.config.wolves.div_ceil(2 * threads);
+            let pool = EvaluationPool::start(scope, objective, dim, threads, share);
             self.hunt(
                 |positions, fitness, cutoff| pool.evaluate(positions, fitness, cutoff),
                 progress,
@@ -391,8 +406,10 @@ fn evaluate_block<O: Objective + ?Sized>(
     fitness: &mut [f64],
     cutoff: f64,
 ) {
-    for (x, f) in positions.chunks_exact(dim).zip(fitness.iter_mut()) {
-        let value = objective.evaluate_below(x, cutoff);
+    let xs: Vec<&[f64]> = positions.chunks_exact(dim).collect();
+    let values = objective.evaluate_batch_below(&xs, cutoff);
+    assert_eq!(values.len(), xs.len(), "one fitness per position");
+    for (f, value) in fitness.iter_mut().zip(values) {
         *f = if value.is_nan() { f64::INFINITY } else { value };
     }
 }
@@ -412,6 +429,8 @@ type EvaluationOutcome = (usize, std::thread::Result<Vec<f64>>);
 struct EvaluationPool<'o, O: ?Sized> {
     objective: &'o O,
     dim: usize,
+    /// Wolves per job.
+    share: usize,
     jobs: crossbeam::channel::Sender<EvaluationJob>,
     /// The calling thread takes jobs from the same queue as the workers.
     job_queue: crossbeam::channel::Receiver<EvaluationJob>,
@@ -426,6 +445,7 @@ impl<'o, O: Objective + ?Sized> EvaluationPool<'o, O> {
         objective: &'o O,
         dim: usize,
         threads: usize,
+        share: usize,
     ) -> Self
     where
         'o: 'scope,
@@ -451,20 +471,23 @@ impl<'o, O: Objective + ?Sized> EvaluationPool<'o, O> {
         Self {
             objective,
             dim,
+            share: share.max(1),
             jobs,
             job_queue,
             outcomes,
         }
     }
 
-    /// Queues one job per wolf and works the queue on the calling thread too, so that the
-    /// threads share the round evenly even when evaluation times differ by orders of magnitude
-    /// (runs stopped at the cutoff next to full ones). Each value lands at its wolf's index, so
-    /// the result does not depend on which thread evaluated which wolf.
+    /// Queues the round in jobs of `share` wolves and works the queue on the calling thread too:
+    /// two jobs per thread, so that the threads share the round evenly even when evaluation
+    /// times differ by orders of magnitude (runs stopped at the cutoff next to full ones), and
+    /// each job is one [`Objective::evaluate_batch_below`]. Each value lands at its wolf's
+    /// index, so the result does not depend on which thread evaluated which wolf.
     fn evaluate(&self, positions: &[f64], fitness: &mut [f64], cutoff: f64) {
-        for (wolf, x) in positions.chunks_exact(self.dim).enumerate() {
+        let share = self.share * self.dim;
+        for (job, x) in positions.chunks(share).enumerate() {
             let job = EvaluationJob {
-                first_wolf: wolf,
+                first_wolf: job * self.share,
                 positions: x.to_vec(),
                 cutoff,
             };
@@ -472,14 +495,14 @@ impl<'o, O: Objective + ?Sized> EvaluationPool<'o, O> {
             self.jobs.send(job).expect("evaluation queue closed");
         }
         // Jobs whose outcome the workers still owe.
-        let mut outstanding = fitness.len();
+        let mut outstanding = positions.len().div_ceil(share);
         while let Ok(job) = self.job_queue.try_recv() {
-            let wolf = job.first_wolf;
+            let wolves = job.first_wolf..job.first_wolf + job.positions.len() / self.dim;
             evaluate_block(
                 self.objective,
                 self.dim,
                 &job.positions,
-                &mut fitness[wolf..wolf + 1],
+                &mut fitness[wolves],
                 job.cutoff,
             );
             outstanding -= 1;

@@ -15,8 +15,9 @@
 //! so far: finite, worse than any completed run, and still pointing the wolves towards gains that
 //! last longer. A gain set the law refuses scores 3·[`PENALTY`].
 
+use crate::batch::simulate_batch_while;
 use crate::gwo::{Bounds, GreyWolfOptimiser, GwoConfig, GwoError, Objective};
-use crate::simulation::{simulate_while, Continue, SimulationSetup};
+use crate::simulation::{simulate_while, Continue, SimulationRun, SimulationSetup};
 use controller::LawKind;
 use shared::contract::gains::GainField;
 use shared::{Criterion, FieldError, GainSet, Metrics, MetricsAccumulator, Scenario, Status};
@@ -142,17 +143,38 @@ impl TuningProblem {
     /// run stopped there); the flag says whether it stopped early.
     pub fn evaluate_below(&self, gains: GainSet, cutoff: f64) -> (Evaluation, bool) {
         let setup = SimulationSetup::fixed(self.scenario.clone(), self.law, gains, false);
+        let run = simulate_while(&setup, |m| self.stop_at(m, cutoff));
+        self.score(run)
+    }
+
+    /// [`TuningProblem::evaluate_below`] of each gain set, simulated together
+    /// ([`simulate_batch_while`]): the same values, bit for bit, at a fraction of the cost.
+    pub fn evaluate_batch_below(&self, gains: &[GainSet], cutoff: f64) -> Vec<(Evaluation, bool)> {
+        let setups: Vec<SimulationSetup> = gains
+            .iter()
+            .map(|&g| SimulationSetup::fixed(self.scenario.clone(), self.law, g, false))
+            .collect();
+        simulate_batch_while(&setups, |_, m| self.stop_at(m, cutoff))
+            .into_iter()
+            .map(|run| self.score(run))
+            .collect()
+    }
+
+    /// Whether a run whose metrics so far are `m` can stop at `cutoff`.
+    fn stop_at(&self, m: &MetricsAccumulator, cutoff: f64) -> Continue {
         // Only the cost of a completed run is bounded below by its cost so far; a run that
         // will fail scores ≥ PENALTY, so stopping is safe only for cutoffs below that.
         let stop_allowed = cutoff < PENALTY;
         let check_every = if self.effort_weight > 0.0 { 16 } else { 1 };
-        let run = simulate_while(&setup, |m| {
-            if stop_allowed && m.samples() % check_every == 0 && self.cost_so_far(m) >= cutoff {
-                Continue::Stop
-            } else {
-                Continue::Yes
-            }
-        });
+        if stop_allowed && m.samples() % check_every == 0 && self.cost_so_far(m) >= cutoff {
+            Continue::Stop
+        } else {
+            Continue::Yes
+        }
+    }
+
+    /// A run's score; the flag says whether it stopped early.
+    fn score(&self, run: Result<SimulationRun, FieldError>) -> (Evaluation, bool) {
         let Ok(run) = run else {
             return (
                 Evaluation {
@@ -229,6 +251,17 @@ impl Objective for TuningObjective<'_> {
             self.stopped_early.fetch_add(1, Ordering::Relaxed);
         }
         evaluation.fitness
+    }
+
+    fn evaluate_batch_below(&self, xs: &[&[f64]], cutoff: f64) -> Vec<f64> {
+        let gains: Vec<GainSet> = xs
+            .iter()
+            .map(|x| GainSet::new(x[0], x[1], x[2], x[3]))
+            .collect();
+        let scores = self.problem.evaluate_batch_below(&gains, cutoff);
+        let stopped = scores.iter().filter(|(_, stopped)| *stopped).count();
+        self.stopped_early.fetch_add(stopped, Ordering::Relaxed);
+        scores.into_iter().map(|(e, _)| e.fitness).collect()
     }
 }
 
@@ -335,6 +368,81 @@ mod tests {
         assert_eq!(pruned.gains.to_array().to_vec(), full.best_position);
         assert_eq!(pruned.convergence, full.convergence);
         assert!(pruned.stopped_early > 0);
+    }
+
+    /// The problem as an objective that knows one wolf at a time: the optimiser's path before
+    /// batches.
+    struct OneByOne<'p>(&'p TuningProblem);
+
+    impl Objective for OneByOne<'_> {
+        fn evaluate(&self, x: &[f64]) -> f64 {
+            self.evaluate_below(x, f64::INFINITY)
+        }
+
+        fn evaluate_below(&self, x: &[f64], cutoff: f64) -> f64 {
+            let gains = GainSet::new(x[0], x[1], x[2], x[3]);
+            self.0.evaluate_below(gains, cutoff).0.fitness
+        }
+    }
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn batched_evaluations_equal_single_ones() {
+        let mut problem = slalom(Criterion::Itae);
+        problem.scenario.fault = toml::from_str::<shared::contract::faults::FaultPlan>(
+            "[[fault]]\nat_s = 0.0\nkind = \"delay-torque\"\ndelay_s = 0.003\nduration_s = 2.0\n",
+        )
+        .unwrap()
+        .fault;
+        let mut gains: Vec<GainSet> = (0..11)
+            .map(|i| {
+                let x = i as f64;
+                // T1 = 0.2 ms is refused by the law.
+                let t = [0.002, 0.004, 0.02, 0.0002][i % 4];
+                GainSet::new(5.0 + 40.0 * x, 450.0 - 30.0 * x, t, 0.003 + 0.01 * x)
+            })
+            .collect();
+        gains[0] = GainSet::new(455.0, 497.0, 0.002, 0.002);
+        for cutoff in [f64::INFINITY, 0.01, 1e-4] {
+            let batch = problem.evaluate_batch_below(&gains, cutoff);
+            for (g, got) in gains.iter().zip(&batch) {
+                let single = problem.evaluate_below(*g, cutoff);
+                assert_eq!(
+                    format!("{got:?}"),
+                    format!("{single:?}"),
+                    "{g} below {cutoff}"
+                );
+            }
+            let statuses: Vec<Status> = batch.iter().map(|(e, _)| e.status).collect();
+            if cutoff == f64::INFINITY {
+                assert_eq!(statuses[0], Status::Diverged);
+            }
+            assert_eq!(statuses[3], Status::Aborted, "refused");
+        }
+    }
+
+    #[test]
+    fn gwo_finds_the_same_bits_with_and_without_batches() {
+        for criterion in [Criterion::Ise, Criterion::Itae] {
+            let problem = slalom(criterion);
+            let bounds = problem.bounds().unwrap();
+            for threads in [1, 2, 3] {
+                let batched = tune(&problem, config(10, 5, threads), |_, _| {}).unwrap();
+                let single = GreyWolfOptimiser::new(config(10, 5, threads), bounds.clone())
+                    .unwrap()
+                    .optimise(&OneByOne(&problem))
+                    .unwrap();
+                assert_eq!(bits(&batched.gains.to_array()), bits(&single.best_position));
+                assert_eq!(bits(&batched.convergence), bits(&single.convergence));
+                assert_eq!(
+                    batched.evaluation.fitness.to_bits(),
+                    single.best_fitness.to_bits()
+                );
+            }
+        }
     }
 
     #[test]
