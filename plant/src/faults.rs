@@ -52,6 +52,13 @@ impl PhysicsFaults {
         self.faults.is_empty()
     }
 
+    /// Whether any fault adds to d ([`PhysicsFaults::disturbance`] is zero otherwise).
+    pub fn disturbs(&self) -> bool {
+        self.faults
+            .iter()
+            .any(|f| matches!(f, Fault::Disturbance { .. }))
+    }
+
     /// The faults' extra disturbance d at t (eq. 14), added to the scenario's own.
     #[inline]
     pub fn disturbance(&self, t: f64) -> [f64; 2] {

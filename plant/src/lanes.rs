@@ -82,10 +82,15 @@ pub struct LanePeriod {
 }
 
 impl LanePeriod {
-    pub fn set(&mut self, lane: usize, tau: [f64; 2], h: f64, d: &[[[f64; 2]; 3]; SUBSTEPS]) {
+    /// Lane `lane`'s torque and period.
+    pub fn set(&mut self, lane: usize, tau: [f64; 2], h: f64) {
         self.tau[0][lane] = tau[0];
         self.tau[1][lane] = tau[1];
         self.h[lane] = h;
+    }
+
+    /// Lane `lane`'s disturbances at the stage times.
+    pub fn set_disturbances(&mut self, lane: usize, d: &[[[f64; 2]; 3]; SUBSTEPS]) {
         for (lanes, values) in self.d.iter_mut().zip(d) {
             for (l, v) in lanes.iter_mut().zip(values) {
                 l[0][lane] = v[0];
@@ -152,11 +157,13 @@ impl LaneAngles {
     #[inline(always)]
     fn sin_cos_near(&self, x: &Lanes) -> (Lanes, Lanes) {
         let (mut sin, mut cos) = ([0.0; LANES], [0.0; LANES]);
-        let mut far = false;
+        let mut offset = 0.0f64;
         for i in 0..LANES {
-            far |= (x[i] - self.value[i]).abs() > NEAR_LIMIT;
+            // max, not an `or` of comparisons, so that the test vectorises; a NaN offset
+            // takes the series, as the scalar test does.
+            offset = offset.max((x[i] - self.value[i]).abs());
         }
-        if far {
+        if offset > NEAR_LIMIT {
             for i in 0..LANES {
                 let angle = Angle {
                     value: self.value[i],
@@ -310,7 +317,8 @@ mod tests {
             expected.push(integrate_zoh(&p, &start, tau, t0, h, dist));
             c.set(lane, &ModelConstants::new(&p));
             states.set(lane, &start);
-            period.set(lane, tau, h, &zoh_stage_disturbances(t0, h, dist));
+            period.set(lane, tau, h);
+            period.set_disturbances(lane, &zoh_stage_disturbances(t0, h, dist));
         }
         for integrator in [integrate_zoh_lanes, integrate] {
             let mut s = states;

@@ -176,11 +176,17 @@ impl Plant {
     /// integrator that advances several plants at once calls the two halves around its own.
     pub fn step(&mut self, tau: [f64; 2]) -> Result<(), PlantStop> {
         let tau = self.actuate(tau)?;
-        let this = &*self;
-        let next = integrate_zoh(&self.params, &self.state, tau, self.time(), self.dt, |t| {
-            this.disturbance_at(t)
-        });
+        let next = self.integrate(tau);
         self.complete_step(next)
+    }
+
+    /// The state at the end of the coming period with the actuators holding `tau`
+    /// ([`integrate_zoh`]), the plant left as it is.
+    #[inline]
+    pub fn integrate(&self, tau: [f64; 2]) -> RobotState {
+        integrate_zoh(&self.params, &self.state, tau, self.time(), self.dt, |t| {
+            self.disturbance_at(t)
+        })
     }
 
     /// The first half of [`Plant::step`]: the torque the actuators hold over the coming period
@@ -197,6 +203,12 @@ impl Plant {
         }
         let tau = self.faults.actuate(t0, tau);
         Ok(self.saturate(tau))
+    }
+
+    /// Whether d can be other than zero: without disturbance terms and disturbing faults,
+    /// [`Plant::stage_disturbances`] is +0 throughout, and an integrator may take it as that.
+    pub fn is_disturbed(&self) -> bool {
+        !self.disturbance.is_empty() || self.faults.disturbs()
     }
 
     /// d at the RK4 stage times of the coming period ([`zoh_stage_disturbances`]).

@@ -37,15 +37,19 @@ fn closed_loop(c: &mut Criterion) {
         group.throughput(Throughput::Elements(setup.scenario.cycles()));
         group.bench_function(name, |b| b.iter(|| simulate(black_box(&setup)).unwrap()));
     }
-    // 64 different runs in one batch: plant parameters within ±20 %, the paper's disturbance
-    // at its own gain, its own initial state and gains (the sc law's slalom, no trace).
-    let setups = batch_setups(64);
-    group.throughput(Throughput::Elements(
-        setups.iter().map(|s| s.scenario.cycles()).sum(),
-    ));
-    group.bench_function("slalom_10s_sc_batch", |b| {
-        b.iter(|| simulate_batch(black_box(&setups)))
-    });
+    // 64 different runs in one batch: each its own plant parameters within ±20 %, initial
+    // state and gains (the sc law's slalom, no trace); then the same under the paper's
+    // disturbance, each at its own gain.
+    for (disturbed, name) in [
+        (false, "slalom_10s_sc_batch"),
+        (true, "slalom_disturbed_10s_sc_batch"),
+    ] {
+        let setups = batch_setups(64, disturbed);
+        group.throughput(Throughput::Elements(
+            setups.iter().map(|s| s.scenario.cycles()).sum(),
+        ));
+        group.bench_function(name, |b| b.iter(|| simulate_batch(black_box(&setups))));
+    }
     group.finish();
 }
 

@@ -3,12 +3,13 @@
 //! get in the way; or N times, for timing by the CPU time the process got (`getrusage` of the
 //! child), which a busy machine's waiting does not inflate as it does wall-clock figures.
 //!
-//! `slalom_once [LAW] [--fuzzy] [--trace] [--repeat N] [--batch N]`: LAW as the CLI spells it (default
+//! `slalom_once [LAW] [--fuzzy] [--trace] [--repeat N] [--batch N [--disturbed]]`: LAW as the CLI spells it (default
 //! `sc`); `--fuzzy` lets the IT2 scheduler choose the gains every period. Prints the metrics (of
 //! the last run), or with `--trace` every trace row, in `{:?}` form, which round-trips every
 //! f64: two builds that print the same text computed the same bits. `--batch N` runs N
 //! different setups (those of `benches/closed_loop.rs`'s `slalom_10s_sc_batch`) in one
-//! `simulate_batch` instead, and prints each run's metrics.
+//! `simulate_batch` instead, and prints each run's metrics; `--disturbed` adds the paper's
+//! disturbance to them.
 
 use anyhow::Context;
 use controller::fuzzy::{FuzzyConfig, It2FuzzyScheduler};
@@ -23,10 +24,12 @@ use setups::batch_setups;
 fn main() -> anyhow::Result<()> {
     let mut law = LawKind::Sc;
     let (mut fuzzy, mut trace, mut repeat, mut batch) = (false, false, 1, 0);
+    let mut disturbed = false;
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         match arg.as_str() {
             "--fuzzy" => fuzzy = true,
+            "--disturbed" => disturbed = true,
             "--trace" => trace = true,
             "--repeat" => repeat = args.next().context("--repeat needs N")?.parse::<u32>()?,
             "--batch" => batch = args.next().context("--batch needs N")?.parse::<usize>()?,
@@ -44,7 +47,7 @@ fn main() -> anyhow::Result<()> {
             GainSchedule::Fuzzy(Box::new(It2FuzzyScheduler::new(FuzzyConfig::default())?));
     }
     if batch > 0 {
-        let setups = batch_setups(batch);
+        let setups = batch_setups(batch, disturbed);
         for _ in 1..repeat {
             std::hint::black_box(simulate_batch(std::hint::black_box(&setups)));
         }

@@ -21,6 +21,9 @@ use plant::lanes::{integrate_zoh_lanes, LaneConstants, LanePeriod, LaneStates, L
 use plant::ModelConstants;
 use shared::{FieldError, MetricsAccumulator};
 
+/// Running lanes up to which a period is integrated lane by lane with the scalar integrator.
+const SCALAR_BELOW: usize = 2;
+
 /// [`simulate`](crate::simulate) of every setup: element i equals `simulate(&setups[i])`.
 pub fn simulate_batch(setups: &[SimulationSetup]) -> Vec<Result<SimulationRun, FieldError>> {
     simulate_batch_while(setups, |_, _| Continue::Yes)
@@ -38,6 +41,8 @@ pub fn simulate_batch_while(
         (0..setups.len()).map(|_| None).collect();
     let mut pending = setups.iter().enumerate();
     let mut lanes: [Option<(usize, ClosedLoop)>; LANES] = std::array::from_fn(|_| None);
+    // Whether each lane's run has a disturbance; d stays +0 in the lanes of those without.
+    let mut disturbed = [false; LANES];
     let mut constants = LaneConstants::default();
     let mut states = LaneStates::default();
     let mut period = LanePeriod::default();
@@ -53,6 +58,8 @@ pub fn simulate_batch_while(
                     match ClosedLoop::new(setup) {
                         Ok(run) => {
                             constants.set(lane, &ModelConstants::new(run.plant.parameters()));
+                            disturbed[lane] = run.plant.is_disturbed();
+                            period.set_disturbances(lane, &Default::default());
                             *slot = Some((i, run));
                         }
                         Err(refused) => results[i] = Some(Err(refused)),
@@ -68,7 +75,10 @@ pub fn simulate_batch_while(
                     Ok(applied) => {
                         let plant = &run.plant;
                         states.set(lane, &plant.state());
-                        period.set(lane, applied, plant.dt(), &plant.stage_disturbances());
+                        period.set(lane, applied, plant.dt());
+                        if disturbed[lane] {
+                            period.set_disturbances(lane, &plant.stage_disturbances());
+                        }
                         active[lane] = true;
                         break;
                     }
@@ -80,13 +90,25 @@ pub fn simulate_batch_while(
                 }
             }
         }
-        if !active.contains(&true) {
+        let running = active.iter().filter(|&&a| a).count();
+        if running == 0 {
             break;
         }
-        integrate_zoh_lanes(&constants, &mut states, &period);
+        // The lanes cost all of their width whichever are running: once the setups run out
+        // and the last runs are few, the scalar integrator (the same bits) is cheaper.
+        let vector = running > SCALAR_BELOW;
+        if vector {
+            integrate_zoh_lanes(&constants, &mut states, &period);
+        }
         for (lane, slot) in lanes.iter_mut().enumerate() {
             if let (true, Some((i, run))) = (active[lane], slot) {
-                let step = run.plant.complete_step(states.get(lane));
+                let next = if vector {
+                    states.get(lane)
+                } else {
+                    let p = &period;
+                    run.plant.integrate([p.tau[0][lane], p.tau[1][lane]])
+                };
+                let step = run.plant.complete_step(next);
                 let i = *i;
                 run.after_step(step, |m| after_cycle(i, m));
             }

@@ -280,7 +280,7 @@ impl GreyWolfOptimiser {
             );
         }
         let scoped = crossbeam::scope(|scope| {
-            let share = self.config.wolves.div_ceil(2 * threads);
+            let share = self.config.wolves.div_ceil(threads);
             let pool = EvaluationPool::start(scope, objective, dim, threads, share);
             self.hunt(
                 |positions, fitness, cutoff| pool.evaluate(positions, fitness, cutoff),
@@ -478,10 +478,10 @@ impl<'o, O: Objective + ?Sized> EvaluationPool<'o, O> {
         }
     }
 
-    /// Queues the round in jobs of `share` wolves and works the queue on the calling thread too:
-    /// two jobs per thread, so that the threads share the round evenly even when evaluation
-    /// times differ by orders of magnitude (runs stopped at the cutoff next to full ones), and
-    /// each job is one [`Objective::evaluate_batch_below`]. Each value lands at its wolf's
+    /// Queues the round in jobs of `share` wolves, one per thread, and works the queue on the
+    /// calling thread too. Each job is one [`Objective::evaluate_batch_below`]: a batched
+    /// objective refills the lanes of runs stopped at the cutoff from its job's other wolves,
+    /// so a job as large as the thread's share keeps them full. Each value lands at its wolf's
     /// index, so the result does not depend on which thread evaluated which wolf.
     fn evaluate(&self, positions: &[f64], fitness: &mut [f64], cutoff: f64) {
         let share = self.share * self.dim;

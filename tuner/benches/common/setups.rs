@@ -5,9 +5,9 @@ use controller::LawKind;
 use shared::{DisturbanceSpec, GainSet, Scenario};
 use tuner::SimulationSetup;
 
-/// `n` setups that differ in everything a sweep draws: ±20 % on m, Iθ, Iw, d, a, the
-/// disturbance's gain, the initial state, and the gains.
-pub fn batch_setups(n: usize) -> Vec<SimulationSetup> {
+/// `n` setups that differ in everything a sweep draws: ±20 % on m, Iθ, Iw, d, a, the initial
+/// state and the gains; with `disturbed`, the paper's disturbance (eq. 43) at its own gain.
+pub fn batch_setups(n: usize, disturbed: bool) -> Vec<SimulationSetup> {
     (0..n)
         .map(|i| {
             // A low-discrepancy fraction in [0, 1) per quantity, so no two setups are alike.
@@ -20,9 +20,11 @@ pub fn batch_setups(n: usize) -> Vec<SimulationSetup> {
             p.inertia_wheel *= off(2);
             p.wheelbase *= off(3);
             p.wheel_radius *= off(4);
-            scenario.disturbance = vec![DisturbanceSpec::Paper {
-                gain: [u(5), 0.5 * u(6)],
-            }];
+            if disturbed {
+                scenario.disturbance = vec![DisturbanceSpec::Paper {
+                    gain: [u(5), 0.5 * u(6)],
+                }];
+            }
             scenario.initial.v = [0.1 * u(7), 0.0];
             let g = GainSet::PAPER_DEFAULT;
             let gains = GainSet::new(g.k1 * off(8), g.k2 * off(9), g.t1 * off(10), g.t2 * off(11));
