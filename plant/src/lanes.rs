@@ -10,6 +10,10 @@
 //! The arithmetic is plain loops over `[f64; LANES]`, which the compiler vectorises; on
 //! x86-64 the same code is also compiled for AVX2 and AVX-512 and chosen at run time.
 
+// A loop over the lane index reads several lane arrays at the same index: that is the form the
+// compiler vectorises, and clearer here than zipped iterators.
+#![allow(clippy::needless_range_loop)]
+
 use crate::model::{near_series, Angle, ModelConstants, NEAR_LIMIT, RK4_SUBSTEPS};
 use crate::RobotState;
 

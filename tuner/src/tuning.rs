@@ -166,7 +166,8 @@ impl TuningProblem {
         // will fail scores ≥ PENALTY, so stopping is safe only for cutoffs below that.
         let stop_allowed = cutoff < PENALTY;
         let check_every = if self.effort_weight > 0.0 { 16 } else { 1 };
-        if stop_allowed && m.samples() % check_every == 0 && self.cost_so_far(m) >= cutoff {
+        if stop_allowed && m.samples().is_multiple_of(check_every) && self.cost_so_far(m) >= cutoff
+        {
             Continue::Stop
         } else {
             Continue::Yes
