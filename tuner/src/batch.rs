@@ -1,6 +1,7 @@
 //! The offline closed loop for many runs at once: [`simulate_batch`] and
-//! [`simulate_batch_while`] give each setup the [`SimulationRun`] that [`simulate`](crate::simulate)
-//! and [`simulate_while`](crate::simulate_while) give it, bit for bit, at a fraction of the cost per run.
+//! [`simulate_batch_while`] give each setup the [`SimulationRun`] that
+//! [`simulate`](crate::simulate) and [`simulate_while`](crate::simulate_while) give it, bit for
+//! bit, at about half the instructions per run (BENCHMARKS.md, "The batched offline loop").
 //!
 //! The plants of up to [`LANES`] runs are integrated together, one run per lane of
 //! structure-of-arrays state ([`plant::lanes`]), which performs every lane's RK4 stages (eq. 1,
@@ -10,9 +11,12 @@
 //! lane ([`ClosedLoop`]). A run that ends (completed, diverged, singular, stopped) hands its
 //! lane to the next setup, so the lanes stay full until the setups run out.
 //!
-//! Any setup may be batched: the runs may differ in scenario (plant parameters, period,
-//! horizon, disturbances, faults, initial state), law, gains and schedule. Process faults are
-//! ignored, as [`simulate`](crate::simulate) ignores them.
+//! Any setup may be batched, none falls back to a separate path: the runs may differ in
+//! scenario (plant parameters, period, horizon, disturbances, faults, initial state), law, gains
+//! and schedule. Only the plant is in lanes, so the batch saves on the plant alone: the law
+//! (`sc-discrete`'s Newton iterations on the RK4 map included) and the fuzzy scheduler cost what
+//! they cost in the scalar loop. Process faults are ignored, as
+//! [`simulate`](crate::simulate) ignores them.
 //!
 //! Single-threaded: a caller with many setups parallelises over chunks of them.
 
@@ -29,8 +33,8 @@ pub fn simulate_batch(setups: &[SimulationSetup]) -> Vec<Result<SimulationRun, F
     simulate_batch_while(setups, |_, _| Continue::Yes)
 }
 
-/// [`simulate_while`](crate::simulate_while) of every setup, with `after_cycle(i, metrics)` asked after each
-/// completed cycle of setup i: element i equals `simulate_while(&setups[i], |m|
+/// [`simulate_while`](crate::simulate_while) of every setup, with `after_cycle(i, metrics)`
+/// asked after each completed cycle of setup i: element i equals `simulate_while(&setups[i], |m|
 /// after_cycle(i, m))` as long as `after_cycle` answers each run from that run's metrics alone
 /// (the calls of different runs interleave).
 pub fn simulate_batch_while(
