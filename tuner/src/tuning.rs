@@ -15,8 +15,9 @@
 //! so far: finite, worse than any completed run, and still pointing the wolves towards gains that
 //! last longer. A gain set the law refuses scores 3·[`PENALTY`].
 
+use crate::batch::simulate_batch_while;
 use crate::gwo::{Bounds, GreyWolfOptimiser, GwoConfig, GwoError, Objective};
-use crate::simulation::{simulate_while, Continue, SimulationSetup};
+use crate::simulation::{simulate_while, Continue, SimulationRun, SimulationSetup};
 use crate::sweep::stats::Risk;
 use controller::LawKind;
 use shared::contract::gains::GainField;
@@ -201,9 +202,65 @@ impl TuningProblem {
                 break;
             }
         }
+        Self::aggregate(robust, &evaluations, stopped_any, cutoff)
+    }
+
+    /// [`TuningProblem::evaluate_robust`] with the draws simulated together. For the mean, the
+    /// runs stop together once the sum of their costs so far (each capped at [`PENALTY`], below
+    /// which a failed run never scores) reaches N·cutoff; for the p90 and the worst, each run
+    /// stops at the cutoff on its own. Below the cutoff the value is exact, as in the sequential
+    /// evaluation; at or above it, it is a bound ≥ cutoff.
+    fn evaluate_robust_batch(
+        &self,
+        robust: &RobustCriterion,
+        gains: GainSet,
+        cutoff: f64,
+    ) -> (Evaluation, bool) {
+        let n = robust.draws.len();
+        let setups: Vec<SimulationSetup> = robust
+            .draws
+            .iter()
+            .map(|s| SimulationSetup::fixed(s.clone(), self.law, gains, false))
+            .collect();
+        let bound = n as f64 * cutoff;
+        let mut so_far = vec![0.0; n];
+        let mut total = 0.0;
+        let runs = simulate_batch_while(&setups, |i, m| match robust.risk {
+            Risk::Mean => {
+                if !(bound < PENALTY) {
+                    return Continue::Yes;
+                }
+                let cost = self.cost_so_far(m).min(PENALTY);
+                total += cost - so_far[i];
+                so_far[i] = cost;
+                if total >= bound {
+                    Continue::Stop
+                } else {
+                    Continue::Yes
+                }
+            }
+            Risk::P90 | Risk::Worst => self.stop_at(m, cutoff),
+        });
+        let scored: Vec<(Evaluation, bool)> = runs.into_iter().map(|r| self.score(r)).collect();
+        let stopped_any = scored.iter().any(|(_, stopped)| *stopped);
+        let evaluations: Vec<Evaluation> = scored.into_iter().map(|(e, _)| e).collect();
+        Self::aggregate(robust, &evaluations, stopped_any, cutoff)
+    }
+
+    /// The risk of the per-draw evaluations done (all N, or fewer when the sequential
+    /// evaluation stopped), as the optimiser's value: exact below `cutoff`, a bound ≥ it once
+    /// any draw stopped there.
+    fn aggregate(
+        robust: &RobustCriterion,
+        evaluations: &[Evaluation],
+        stopped_any: bool,
+        cutoff: f64,
+    ) -> (Evaluation, bool) {
+        let n = robust.draws.len();
+        let fitness: Vec<f64> = evaluations.iter().map(|e| e.fitness).collect();
         let complete = fitness.len() == n;
         let value = match (complete, robust.risk) {
-            // The last draw stopped: the mean is ≥ cutoff, whatever the rounding of the sum.
+            // A draw stopped: the mean is ≥ cutoff, whatever the rounding of the sum.
             (true, Risk::Mean) if stopped_any => robust.risk.of(&fitness).max(cutoff),
             // Stopped draws hold lower bounds ≥ cutoff, which keep their ranks against the
             // exact values below it: the p90 and the worst are exact below the cutoff.
@@ -237,17 +294,45 @@ impl TuningProblem {
     /// The score of `gains` on one scenario; see [`TuningProblem::evaluate_below`].
     fn evaluate_on(&self, scenario: &Scenario, gains: GainSet, cutoff: f64) -> (Evaluation, bool) {
         let setup = SimulationSetup::fixed(scenario.clone(), self.law, gains, false);
+        let run = simulate_while(&setup, |m| self.stop_at(m, cutoff));
+        self.score(run)
+    }
+
+    /// [`TuningProblem::evaluate_below`] of each gain set, simulated together
+    /// ([`simulate_batch_while`]): the same values, bit for bit, at a fraction of the cost.
+    pub fn evaluate_batch_below(&self, gains: &[GainSet], cutoff: f64) -> Vec<(Evaluation, bool)> {
+        if let Some(robust) = &self.robust {
+            return gains
+                .iter()
+                .map(|&g| self.evaluate_robust_batch(robust, g, cutoff))
+                .collect();
+        }
+        let setups: Vec<SimulationSetup> = gains
+            .iter()
+            .map(|&g| SimulationSetup::fixed(self.scenario.clone(), self.law, g, false))
+            .collect();
+        simulate_batch_while(&setups, |_, m| self.stop_at(m, cutoff))
+            .into_iter()
+            .map(|run| self.score(run))
+            .collect()
+    }
+
+    /// Whether a run whose metrics so far are `m` can stop at `cutoff`.
+    fn stop_at(&self, m: &MetricsAccumulator, cutoff: f64) -> Continue {
         // Only the cost of a completed run is bounded below by its cost so far; a run that
         // will fail scores ≥ PENALTY, so stopping is safe only for cutoffs below that.
         let stop_allowed = cutoff < PENALTY;
         let check_every = if self.effort_weight > 0.0 { 16 } else { 1 };
-        let run = simulate_while(&setup, |m| {
-            if stop_allowed && m.samples() % check_every == 0 && self.cost_so_far(m) >= cutoff {
-                Continue::Stop
-            } else {
-                Continue::Yes
-            }
-        });
+        if stop_allowed && m.samples().is_multiple_of(check_every) && self.cost_so_far(m) >= cutoff
+        {
+            Continue::Stop
+        } else {
+            Continue::Yes
+        }
+    }
+
+    /// A run's score; the flag says whether it stopped early.
+    fn score(&self, run: Result<SimulationRun, FieldError>) -> (Evaluation, bool) {
         let Ok(run) = run else {
             return (
                 Evaluation {
@@ -324,6 +409,17 @@ impl Objective for TuningObjective<'_> {
             self.stopped_early.fetch_add(1, Ordering::Relaxed);
         }
         evaluation.fitness
+    }
+
+    fn evaluate_batch_below(&self, xs: &[&[f64]], cutoff: f64) -> Vec<f64> {
+        let gains: Vec<GainSet> = xs
+            .iter()
+            .map(|x| GainSet::new(x[0], x[1], x[2], x[3]))
+            .collect();
+        let scores = self.problem.evaluate_batch_below(&gains, cutoff);
+        let stopped = scores.iter().filter(|(_, stopped)| *stopped).count();
+        self.stopped_early.fetch_add(stopped, Ordering::Relaxed);
+        scores.into_iter().map(|(e, _)| e.fitness).collect()
     }
 }
 
@@ -430,6 +526,81 @@ mod tests {
         assert_eq!(pruned.gains.to_array().to_vec(), full.best_position);
         assert_eq!(pruned.convergence, full.convergence);
         assert!(pruned.stopped_early > 0);
+    }
+
+    /// The problem as an objective that knows one wolf at a time: the optimiser's path before
+    /// batches.
+    struct OneByOne<'p>(&'p TuningProblem);
+
+    impl Objective for OneByOne<'_> {
+        fn evaluate(&self, x: &[f64]) -> f64 {
+            self.evaluate_below(x, f64::INFINITY)
+        }
+
+        fn evaluate_below(&self, x: &[f64], cutoff: f64) -> f64 {
+            let gains = GainSet::new(x[0], x[1], x[2], x[3]);
+            self.0.evaluate_below(gains, cutoff).0.fitness
+        }
+    }
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn batched_evaluations_equal_single_ones() {
+        let mut problem = slalom(Criterion::Itae);
+        problem.scenario.fault = toml::from_str::<shared::contract::faults::FaultPlan>(
+            "[[fault]]\nat_s = 0.0\nkind = \"delay-torque\"\ndelay_s = 0.003\nduration_s = 2.0\n",
+        )
+        .unwrap()
+        .fault;
+        let mut gains: Vec<GainSet> = (0..11)
+            .map(|i| {
+                let x = i as f64;
+                // T1 = 0.2 ms is refused by the law.
+                let t = [0.002, 0.004, 0.02, 0.0002][i % 4];
+                GainSet::new(5.0 + 40.0 * x, 450.0 - 30.0 * x, t, 0.003 + 0.01 * x)
+            })
+            .collect();
+        gains[0] = GainSet::new(455.0, 497.0, 0.002, 0.002);
+        for cutoff in [f64::INFINITY, 0.01, 1e-4] {
+            let batch = problem.evaluate_batch_below(&gains, cutoff);
+            for (g, got) in gains.iter().zip(&batch) {
+                let single = problem.evaluate_below(*g, cutoff);
+                assert_eq!(
+                    format!("{got:?}"),
+                    format!("{single:?}"),
+                    "{g} below {cutoff}"
+                );
+            }
+            let statuses: Vec<Status> = batch.iter().map(|(e, _)| e.status).collect();
+            if cutoff == f64::INFINITY {
+                assert_eq!(statuses[0], Status::Diverged);
+            }
+            assert_eq!(statuses[3], Status::Aborted, "refused");
+        }
+    }
+
+    #[test]
+    fn gwo_finds_the_same_bits_with_and_without_batches() {
+        for criterion in [Criterion::Ise, Criterion::Itae] {
+            let problem = slalom(criterion);
+            let bounds = problem.bounds().unwrap();
+            for threads in [1, 2, 3] {
+                let batched = tune(&problem, config(10, 5, threads), |_, _| {}).unwrap();
+                let single = GreyWolfOptimiser::new(config(10, 5, threads), bounds.clone())
+                    .unwrap()
+                    .optimise(&OneByOne(&problem))
+                    .unwrap();
+                assert_eq!(bits(&batched.gains.to_array()), bits(&single.best_position));
+                assert_eq!(bits(&batched.convergence), bits(&single.convergence));
+                assert_eq!(
+                    batched.evaluation.fitness.to_bits(),
+                    single.best_fitness.to_bits()
+                );
+            }
+        }
     }
 
     #[test]

@@ -10,9 +10,10 @@
 pub mod stats;
 pub mod uncertainty;
 
+use crate::batch::simulate_batch;
 use crate::commands::OptimiserArgs;
 use crate::compare::{contenders, Contender, ContenderKind};
-use crate::simulation::{simulate, SimulationSetup};
+use crate::simulation::SimulationSetup;
 use crate::tuning::{tune, TuningProblem};
 use anyhow::Context;
 use clap::{Args, Subcommand};
@@ -473,8 +474,15 @@ fn sources(args: &SweepArgs, nominal: &Scenario) -> anyhow::Result<Vec<Contender
     Ok(out)
 }
 
-/// Every (draw, source) run of a sweep, in parallel over `threads` (0: all cores). The result is
-/// in job order, so it does not depend on the thread count.
+/// Runs simulated together by one thread ([`simulate_batch`]): a few times the batch's lanes, so
+/// that lanes freed by runs that end early are refilled, and small enough to spread a sweep
+/// over the threads.
+const RUNS_PER_JOB: usize = 32;
+
+/// Every (draw, source) run of a sweep, in parallel over `threads` (0: all cores). Each run's
+/// record is its own (a batch computes every run as `simulate` does, bit for bit) and the
+/// records are sorted by [`SweepFile::assemble`], so the result does not depend on the thread
+/// count or the batching.
 pub fn run_draws(
     draws: &[uncertainty::Draw],
     sources: &[Contender],
@@ -486,32 +494,52 @@ pub fn run_draws(
         .num_threads(threads)
         .build()
         .context("cannot start the sweep's threads")?;
-    let jobs = draws.len() * sources.len();
-    pool.install(|| {
-        (0..jobs)
-            .into_par_iter()
-            .map(|j| {
-                let (draw, source) = (&draws[j / sources.len()], j % sources.len());
-                let c = &sources[source];
-                let scenario = &draw.scenario;
-                let gains = c
-                    .gains
-                    .or_else(|| c.schedule.initial_gains(scenario))
-                    .expect("a source without gains is scheduled");
-                let setup = SimulationSetup {
-                    scenario: scenario.clone(),
-                    law,
-                    gains,
-                    schedule: c.schedule.clone(),
-                    record_trace: false,
-                };
-                let run = simulate(&setup)
-                    .map_err(|e| e.in_file(format!("draw {} of {}", draw.index, c.label)))?;
-                bar.inc(1);
-                Ok(RunRecord::of_run(draw.index, source, &run))
+    // Source-major, so that a batch's lanes share a law and schedule.
+    let jobs: Vec<(usize, usize)> = (0..sources.len())
+        .flat_map(|s| (0..draws.len()).map(move |d| (s, d)))
+        .collect();
+    let chunks: Vec<anyhow::Result<Vec<RunRecord>>> = pool.install(|| {
+        jobs.par_chunks(RUNS_PER_JOB)
+            .map(|chunk| {
+                let setups: Vec<SimulationSetup> = chunk
+                    .iter()
+                    .map(|&(source, draw)| {
+                        let c = &sources[source];
+                        let scenario = &draws[draw].scenario;
+                        let gains = c
+                            .gains
+                            .or_else(|| c.schedule.initial_gains(scenario))
+                            .expect("a source without gains is scheduled");
+                        SimulationSetup {
+                            scenario: scenario.clone(),
+                            law,
+                            gains,
+                            schedule: c.schedule.clone(),
+                            record_trace: false,
+                        }
+                    })
+                    .collect();
+                let runs = simulate_batch(&setups);
+                bar.inc(chunk.len() as u64);
+                chunk
+                    .iter()
+                    .zip(runs)
+                    .map(|(&(source, draw), run)| {
+                        let draw = &draws[draw];
+                        let run = run.map_err(|e| {
+                            e.in_file(format!("draw {} of {}", draw.index, sources[source].label))
+                        })?;
+                        Ok(RunRecord::of_run(draw.index, source, &run))
+                    })
+                    .collect()
             })
             .collect()
-    })
+    });
+    let mut records = Vec::with_capacity(jobs.len());
+    for chunk in chunks {
+        records.extend(chunk?);
+    }
+    Ok(records)
 }
 
 /// A progress bar over a sweep's runs; hidden when stderr is not a terminal.

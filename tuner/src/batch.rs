@@ -1,0 +1,125 @@
+//! The offline closed loop for many runs at once: [`simulate_batch`] and
+//! [`simulate_batch_while`] give each setup the [`SimulationRun`] that
+//! [`simulate`](crate::simulate) and [`simulate_while`](crate::simulate_while) give it, bit for
+//! bit, at about half the instructions per run (BENCHMARKS.md, "The batched offline loop").
+//!
+//! The plants of up to [`LANES`] runs are integrated together, one run per lane of
+//! structure-of-arrays state ([`plant::lanes`]), which performs every lane's RK4 stages (eq. 1,
+//! 13, 14; DESIGN.md §2) in the scalar integrator's operation order. Everything else a cycle
+//! does (the law, the fuzzy schedule, the sensor, actuator and disturbance faults, the
+//! fail-safe, the fault monitor, the metrics, the trace) is the scalar loop's own code, run per
+//! lane ([`ClosedLoop`]). A run that ends (completed, diverged, singular, stopped) hands its
+//! lane to the next setup, so the lanes stay full until the setups run out.
+//!
+//! Any setup may be batched, none falls back to a separate path: the runs may differ in
+//! scenario (plant parameters, period, horizon, disturbances, faults, initial state), law, gains
+//! and schedule. Only the plant is in lanes, so the batch saves on the plant alone: the law
+//! (`sc-discrete`'s Newton iterations on the RK4 map included) and the fuzzy scheduler cost what
+//! they cost in the scalar loop. Process faults are ignored, as
+//! [`simulate`](crate::simulate) ignores them.
+//!
+//! Single-threaded: a caller with many setups parallelises over chunks of them.
+
+use crate::simulation::{ClosedLoop, Continue, SimulationRun, SimulationSetup};
+use plant::lanes::{integrate_zoh_lanes, LaneConstants, LanePeriod, LaneStates, LANES};
+use plant::ModelConstants;
+use shared::{FieldError, MetricsAccumulator};
+
+/// Running lanes up to which a period is integrated lane by lane with the scalar integrator.
+const SCALAR_BELOW: usize = 2;
+
+/// [`simulate`](crate::simulate) of every setup: element i equals `simulate(&setups[i])`.
+pub fn simulate_batch(setups: &[SimulationSetup]) -> Vec<Result<SimulationRun, FieldError>> {
+    simulate_batch_while(setups, |_, _| Continue::Yes)
+}
+
+/// [`simulate_while`](crate::simulate_while) of every setup, with `after_cycle(i, metrics)`
+/// asked after each completed cycle of setup i: element i equals `simulate_while(&setups[i], |m|
+/// after_cycle(i, m))` as long as `after_cycle` answers each run from that run's metrics alone
+/// (the calls of different runs interleave).
+pub fn simulate_batch_while(
+    setups: &[SimulationSetup],
+    mut after_cycle: impl FnMut(usize, &MetricsAccumulator) -> Continue,
+) -> Vec<Result<SimulationRun, FieldError>> {
+    let mut results: Vec<Option<Result<SimulationRun, FieldError>>> =
+        (0..setups.len()).map(|_| None).collect();
+    let mut pending = setups.iter().enumerate();
+    let mut lanes: [Option<(usize, ClosedLoop)>; LANES] = std::array::from_fn(|_| None);
+    // Whether each lane's run has a disturbance; d stays +0 in the lanes of those without.
+    let mut disturbed = [false; LANES];
+    let mut constants = LaneConstants::default();
+    let mut states = LaneStates::default();
+    let mut period = LanePeriod::default();
+    loop {
+        let mut active = [false; LANES];
+        for (lane, slot) in lanes.iter_mut().enumerate() {
+            // Until the lane holds a run whose plant is to step, or no setup is left.
+            loop {
+                let Some((i, run)) = slot else {
+                    let Some((i, setup)) = pending.next() else {
+                        break;
+                    };
+                    match ClosedLoop::new(setup) {
+                        Ok(run) => {
+                            constants.set(lane, &ModelConstants::new(run.plant.parameters()));
+                            disturbed[lane] = run.plant.is_disturbed();
+                            period.set_disturbances(lane, &Default::default());
+                            *slot = Some((i, run));
+                        }
+                        Err(refused) => results[i] = Some(Err(refused)),
+                    }
+                    continue;
+                };
+                let Some(tau) = run.control() else {
+                    let (i, run) = slot.take().expect("the lane holds a run");
+                    results[i] = Some(Ok(run.finish()));
+                    continue;
+                };
+                match run.plant.actuate(tau) {
+                    Ok(applied) => {
+                        let plant = &run.plant;
+                        states.set(lane, &plant.state());
+                        period.set(lane, applied, plant.dt());
+                        if disturbed[lane] {
+                            period.set_disturbances(lane, &plant.stage_disturbances());
+                        }
+                        active[lane] = true;
+                        break;
+                    }
+                    // The run has ended; the next pass through the loop collects it.
+                    Err(stop) => {
+                        let i = *i;
+                        run.after_step(Err(stop), |m| after_cycle(i, m));
+                    }
+                }
+            }
+        }
+        let running = active.iter().filter(|&&a| a).count();
+        if running == 0 {
+            break;
+        }
+        // The lanes cost all of their width whichever are running: once the setups run out
+        // and the last runs are few, the scalar integrator (the same bits) is cheaper.
+        let vector = running > SCALAR_BELOW;
+        if vector {
+            integrate_zoh_lanes(&constants, &mut states, &period);
+        }
+        for (lane, slot) in lanes.iter_mut().enumerate() {
+            if let (true, Some((i, run))) = (active[lane], slot) {
+                let next = if vector {
+                    states.get(lane)
+                } else {
+                    let p = &period;
+                    run.plant.integrate([p.tau[0][lane], p.tau[1][lane]])
+                };
+                let step = run.plant.complete_step(next);
+                let i = *i;
+                run.after_step(step, |m| after_cycle(i, m));
+            }
+        }
+    }
+    results
+        .into_iter()
+        .map(|r| r.expect("every setup was run"))
+        .collect()
+}
