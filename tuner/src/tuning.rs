@@ -227,9 +227,6 @@ impl TuningProblem {
         let mut total = 0.0;
         let runs = simulate_batch_while(&setups, |i, m| match robust.risk {
             Risk::Mean => {
-                if !(bound < PENALTY) {
-                    return Continue::Yes;
-                }
                 let cost = self.cost_so_far(m).min(PENALTY);
                 total += cost - so_far[i];
                 so_far[i] = cost;
@@ -601,6 +598,74 @@ mod tests {
                 );
             }
         }
+    }
+
+    fn robust(risk: Risk) -> TuningProblem {
+        let mut p = slalom(Criterion::Iae);
+        let spec = crate::sweep::uncertainty::UncertaintySpec::plant_percent(20.0);
+        let mut draws = crate::sweep::draw_scenarios(&spec, &p.scenario, 3, 6).unwrap();
+        // One draw with a torque delay under which small T fails.
+        draws[2].add_faults(&[shared::contract::faults::Fault::DelayTorque {
+            at_s: 0.0,
+            delay_s: 0.003,
+            duration_s: 2.0,
+        }]);
+        p.robust = Some(RobustCriterion { draws, risk });
+        p
+    }
+
+    #[test]
+    fn robust_evaluations_batched_or_not_agree_below_the_cutoff_and_bound_it_above() {
+        let sets = [
+            GainSet::PAPER_DEFAULT,
+            GainSet::new(455.0, 497.0, 0.002, 0.002),
+            GainSet::new(300.0, 300.0, 0.01, 0.01),
+            GainSet::new(50.0, 80.0, 0.05, 0.03),
+        ];
+        for risk in [Risk::Mean, Risk::P90, Risk::Worst] {
+            let p = robust(risk);
+            let full: Vec<f64> = sets.iter().map(|g| p.evaluate(*g).fitness).collect();
+            let batched = p.evaluate_batch_below(&sets, f64::INFINITY);
+            for (f, (b, _)) in full.iter().zip(&batched) {
+                assert_eq!(f.to_bits(), b.fitness.to_bits(), "{risk:?}");
+            }
+            let mut sorted = full.clone();
+            sorted.sort_by(f64::total_cmp);
+            let cutoff = sorted[1];
+            let below = p.evaluate_batch_below(&sets, cutoff);
+            assert!(
+                below.iter().any(|(_, stopped)| *stopped),
+                "{risk:?}: nothing stopped"
+            );
+            for (i, g) in sets.iter().enumerate() {
+                let (seq, _) = p.evaluate_below(*g, cutoff);
+                for value in [below[i].0.fitness, seq.fitness] {
+                    if full[i] < cutoff {
+                        assert_eq!(value.to_bits(), full[i].to_bits(), "{risk:?} {g}");
+                    } else {
+                        assert!(value >= cutoff, "{risk:?} {g}: {value} < {cutoff}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn robust_tuning_stops_early_and_finds_what_full_evaluation_finds() {
+        let problem = robust(Risk::Mean);
+        let pruned = tune(&problem, config(8, 6, 2), |_, _| {}).unwrap();
+        let full_objective = |x: &[f64]| {
+            problem
+                .evaluate(GainSet::new(x[0], x[1], x[2], x[3]))
+                .fitness
+        };
+        let full = GreyWolfOptimiser::new(config(8, 6, 2), problem.bounds().unwrap())
+            .unwrap()
+            .optimise(&FullEvaluation(&full_objective))
+            .unwrap();
+        assert_eq!(pruned.gains.to_array().to_vec(), full.best_position);
+        assert_eq!(pruned.convergence, full.convergence);
+        assert!(pruned.stopped_early > 0);
     }
 
     #[test]

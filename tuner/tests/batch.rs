@@ -69,6 +69,8 @@ fn perturbed(scale: f64) -> Scenario {
     s.disturbance = vec![
         DisturbanceSpec::Paper {
             gain: [1.0 + scale, 0.5 * scale],
+            // Another ω per lane, as a sweep draws it.
+            omega: std::f64::consts::PI * (1.0 + 0.2 * scale),
         },
         DisturbanceSpec::Noise {
             std: [0.1 * scale, 0.02],

@@ -23,6 +23,7 @@ pub fn batch_setups(n: usize, disturbed: bool) -> Vec<SimulationSetup> {
             if disturbed {
                 scenario.disturbance = vec![DisturbanceSpec::Paper {
                     gain: [u(5), 0.5 * u(6)],
+                    omega: shared::contract::scenario::PAPER_OMEGA,
                 }];
             }
             scenario.initial.v = [0.1 * u(7), 0.0];
