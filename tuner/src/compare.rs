@@ -8,7 +8,7 @@
 use crate::commands::{gwo_source, iteration_bar, OptimiserArgs, RobustArgs};
 use crate::simulation::{simulate, SimulationRun, SimulationSetup};
 use crate::sweep::stats::{Measure, Risk};
-use crate::sweep::{SourceInfo, SweepFile, SweepIdentity};
+use crate::sweep::SweepFile;
 use crate::table::PAPER_TABLE_3;
 use crate::tuning::{tune, TuningProblem};
 use anyhow::Context;
@@ -82,6 +82,23 @@ pub enum ContenderKind {
     },
     /// The IT2 fuzzy scheduler.
     Fuzzy,
+}
+
+impl ContenderKind {
+    /// The kind of a column tuned by GWO: exact-model, or with `robust` over sampled models.
+    pub fn gwo(
+        criterion: Criterion,
+        result: crate::tuning::TuningResult,
+        robust: Option<(usize, Risk)>,
+    ) -> Self {
+        ContenderKind::Gwo {
+            criterion,
+            fitness: result.evaluation.fitness,
+            evaluations: result.evaluations,
+            convergence: result.convergence,
+            robust,
+        }
+    }
 }
 
 /// One column of the comparison.
@@ -532,16 +549,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<i32> {
         let path = dir.join(format!("{}.toml", gwo_source(criterion)));
         std::fs::write(&path, file.to_toml())
             .with_context(|| format!("cannot write {}", path.display()))?;
-        Ok((
-            result.gains,
-            ContenderKind::Gwo {
-                criterion,
-                fitness: result.evaluation.fitness,
-                evaluations: result.evaluations,
-                convergence: result.convergence,
-                robust: None,
-            },
-        ))
+        Ok((result.gains, ContenderKind::gwo(criterion, result, None)))
     })?;
     let mut contenders = contenders;
     let robust = args.robust.criterion(&nominal, config.seed)?;
@@ -574,13 +582,11 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<i32> {
                 fuzzy_at + i,
                 Contender {
                     label,
-                    kind: ContenderKind::Gwo {
-                        criterion: problem.criterion,
-                        fitness: result.evaluation.fitness,
-                        evaluations: result.evaluations,
-                        convergence: result.convergence,
-                        robust: Some((criterion.draws.len(), criterion.risk)),
-                    },
+                    kind: ContenderKind::gwo(
+                        problem.criterion,
+                        result,
+                        Some((criterion.draws.len(), criterion.risk)),
+                    ),
                     gains: Some(g),
                     schedule: GainSchedule::Fixed,
                 },
@@ -685,31 +691,18 @@ fn held_out_sweep(
     let results =
         crate::sweep::run_draws(&draws, contenders, args.law, args.optimiser.threads, &bar)?;
     bar.finish_and_clear();
-    let identity = SweepIdentity {
-        scenario: nominal.name.clone(),
-        scenario_toml: toml::to_string(nominal).context("serialising the scenario")?,
-        law: args.law.name().to_string(),
+    crate::sweep::sweep_file(
+        nominal,
+        args.law,
         seed,
-        runs: tuned_on + args.held_out,
-        uncertainty: spec,
-        criterion: Measure::Iae,
-        sources: contenders
-            .iter()
-            .map(|c| SourceInfo {
-                label: c.label.clone(),
-                gains: c.gains,
-                scheduler: c.schedule.name().to_string(),
-            })
-            .collect(),
-    };
-    let draws = draws
-        .into_iter()
-        .map(|d| crate::sweep::DrawRecord {
-            draw: d.index,
-            values: d.values,
-        })
-        .collect();
-    Ok(SweepFile::assemble(identity, None, draws, results))
+        tuned_on + args.held_out,
+        spec,
+        Measure::Iae,
+        contenders,
+        draws,
+        results,
+        None,
+    )
 }
 
 /// Per criterion, the columns by their held-out p90 (a failed p90 last), then by mean.

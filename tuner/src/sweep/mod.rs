@@ -411,16 +411,7 @@ fn sources(args: &SweepArgs, nominal: &Scenario) -> anyhow::Result<Vec<Contender
             problem.validate().map_err(|e| e.in_file(COMMAND_LINE))?;
             let config = OptimiserArgs::default_with(args.gwo_seed, args.threads).config()?;
             let result = tune(&problem, config, |_, _| {})?;
-            Ok((
-                result.gains,
-                ContenderKind::Gwo {
-                    criterion,
-                    fitness: result.evaluation.fitness,
-                    evaluations: result.evaluations,
-                    convergence: result.convergence,
-                    robust: None,
-                },
-            ))
+            Ok((result.gains, ContenderKind::gwo(criterion, result, None)))
         })?;
         out.extend(all);
     }
@@ -593,14 +584,52 @@ fn sweep(args: &SweepArgs) -> anyhow::Result<i32> {
     bar.finish_and_clear();
     let elapsed = started.elapsed().as_secs_f64();
 
+    let file = sweep_file(
+        &nominal,
+        args.law,
+        args.seed,
+        args.runs,
+        spec,
+        args.criterion,
+        &sources,
+        draws,
+        results,
+        shard,
+    )?;
+    write_outputs(&file, &out, !args.no_plots)?;
+    print!("{}", markdown(&file));
+    let runs = file.results.len();
+    println!(
+        "{runs} runs in {elapsed:.2} s ({:.0} runs/s, {:.2} ms of wall time per run)",
+        runs as f64 / elapsed.max(1e-9),
+        1e3 * elapsed / runs.max(1) as f64
+    );
+    println!("sweep folder: {}", out.display());
+    Ok(0)
+}
+
+/// The sweep.json of `draws` × `sources`: its identity, then [`SweepFile::assemble`].
+#[allow(clippy::too_many_arguments)]
+pub fn sweep_file(
+    nominal: &Scenario,
+    law: LawKind,
+    seed: u64,
+    runs: u64,
+    uncertainty: UncertaintySpec,
+    criterion: Measure,
+    sources: &[Contender],
+    draws: Vec<uncertainty::Draw>,
+    results: Vec<RunRecord>,
+    shard: Option<Shard>,
+) -> anyhow::Result<SweepFile> {
     let identity = SweepIdentity {
         scenario: nominal.name.clone(),
-        scenario_toml: toml::to_string(&nominal).context("serialising the scenario")?,
-        law: args.law.name().to_string(),
-        seed: args.seed,
-        runs: args.runs,
-        uncertainty: spec,
-        criterion: args.criterion,
+        scenario_toml: toml::to_string(nominal).context("serialising the scenario")?,
+        law: law.name().to_string(),
+        seed,
+        runs,
+        uncertainty,
+        criterion,
         sources: sources
             .iter()
             .map(|c| SourceInfo {
@@ -617,17 +646,7 @@ fn sweep(args: &SweepArgs) -> anyhow::Result<i32> {
             values: d.values,
         })
         .collect();
-    let file = SweepFile::assemble(identity, shard, draws, results);
-    write_outputs(&file, &out, !args.no_plots)?;
-    print!("{}", markdown(&file));
-    let runs = file.results.len();
-    println!(
-        "{runs} runs in {elapsed:.2} s ({:.0} runs/s, {:.2} ms of wall time per run)",
-        runs as f64 / elapsed.max(1e-9),
-        1e3 * elapsed / runs.max(1) as f64
-    );
-    println!("sweep folder: {}", out.display());
-    Ok(0)
+    Ok(SweepFile::assemble(identity, shard, draws, results))
 }
 
 /// sweep.json, the worst draws as scenario files, and the box plots.
