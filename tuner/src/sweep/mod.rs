@@ -748,7 +748,7 @@ pub fn markdown(file: &SweepFile) -> String {
         id.seed,
         id.law
     );
-    let _ = writeln!(out, "Uncertainty: {}\n", describe(&id.uncertainty));
+    let _ = writeln!(out, "Uncertainty: {}\n", describe(id));
     let _ = writeln!(
         out,
         "| source | completed | singular | diverged | {t} mean | {t} p50 | {t} p90 | {t} p99 | {t} worst | worst draw |",
@@ -795,18 +795,15 @@ pub fn markdown(file: &SweepFile) -> String {
 }
 
 /// The spec in one line, for the table's heading.
-fn describe(spec: &UncertaintySpec) -> String {
-    let value = serde_json::to_value(spec).unwrap_or_default();
-    let mut parts = Vec::new();
-    if let serde_json::Value::Object(groups) = value {
-        for (group, fields) in groups {
-            if let serde_json::Value::Object(fields) = fields {
-                for (name, q) in fields {
-                    parts.push(format!("{group}.{name} = {q}"));
-                }
-            }
-        }
-    }
+fn describe(identity: &SweepIdentity) -> String {
+    // The nominal scenario only bounds the quantities; which ones are set does not depend on it.
+    let nominal = Scenario::parse("sweep.json scenario_toml", &identity.scenario_toml);
+    let parts: Vec<String> = nominal
+        .map(|n| identity.uncertainty.entries(&n))
+        .unwrap_or_default()
+        .into_iter()
+        .map(|(name, q)| format!("{name} {q}"))
+        .collect();
     if parts.is_empty() {
         "none (every draw is the scenario)".into()
     } else {

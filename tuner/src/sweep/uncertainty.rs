@@ -45,6 +45,24 @@ pub enum Quantity {
     Normal { mean: f64, std: f64 },
 }
 
+impl fmt::Display for Quantity {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Quantity::Fixed(v) => write!(f, "{v}"),
+            Quantity::Relative {
+                pct,
+                spread: Spread::Uniform,
+            } => write!(f, "±{pct} % uniform"),
+            Quantity::Relative {
+                pct,
+                spread: Spread::Normal,
+            } => write!(f, "σ = {pct} % normal"),
+            Quantity::Uniform { min, max } => write!(f, "uniform on [{min}, {max}]"),
+            Quantity::Normal { mean, std } => write!(f, "normal ({mean}, σ = {std})"),
+        }
+    }
+}
+
 /// The table form of a [`Quantity`], as written in TOML.
 #[derive(Debug, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -398,6 +416,14 @@ impl UncertaintySpec {
             },
             ..Default::default()
         }
+    }
+
+    /// The quantities the spec sets, by dotted name, in slot order.
+    pub fn entries(&self, nominal: &Scenario) -> Vec<(&'static str, Quantity)> {
+        self.quantities(nominal)
+            .into_iter()
+            .map(|(q, slot)| (slot.name, q))
+            .collect()
     }
 
     /// Reads a spec file; errors name the file and the field.
