@@ -34,18 +34,11 @@ impl GainSchedule {
     pub fn resolve(choice: &SchedulerChoice, run: &mut ResolvedRun) -> Result<Self, ConfigError> {
         let schedule = match choice.kind {
             SchedulerKind::Fixed => GainSchedule::Fixed,
-            SchedulerKind::Fuzzy => {
-                let path = choice.fuzzy_config.as_deref();
-                let config = load_fuzzy_config(path)?;
-                let file = path.map_or_else(
-                    || "<default fuzzy configuration>".to_string(),
-                    |p| p.display().to_string(),
-                );
-                check_fuzzy_config_for_law(&config, run.law, run.scenario.dt_s, &file)?;
-                let scheduler =
-                    It2FuzzyScheduler::new(config).map_err(|e| fuzzy_config_error(&file, e))?;
-                GainSchedule::Fuzzy(Box::new(scheduler))
-            }
+            SchedulerKind::Fuzzy => GainSchedule::Fuzzy(Box::new(fuzzy_scheduler_for_law(
+                choice.fuzzy_config.as_deref(),
+                run.law,
+                run.scenario.dt_s,
+            )?)),
         };
         if !run.gains_given {
             if let Some(gains) = schedule.initial_gains(&run.scenario) {
@@ -125,6 +118,23 @@ pub fn load_fuzzy_config(path: Option<&Path>) -> Result<FuzzyConfig, ConfigError
         .validate()
         .map_err(|err| fuzzy_config_error(&file, err))?;
     Ok(config)
+}
+
+/// The scheduler of the configuration at `path` (the defaults without one), loaded, validated
+/// and checked against `law` at period `dt`, so that no scheduled set can be refused; errors
+/// name the file (`<default fuzzy configuration>` for the defaults) and the field.
+pub fn fuzzy_scheduler_for_law(
+    path: Option<&Path>,
+    law: LawKind,
+    dt: f64,
+) -> Result<It2FuzzyScheduler, ConfigError> {
+    let config = load_fuzzy_config(path)?;
+    let file = path.map_or_else(
+        || "<default fuzzy configuration>".to_string(),
+        |p| p.display().to_string(),
+    );
+    check_fuzzy_config_for_law(&config, law, dt, &file)?;
+    It2FuzzyScheduler::new(config).map_err(|e| fuzzy_config_error(&file, e))
 }
 
 /// A [`FuzzyConfigError`] as a [`ConfigError`] of `file`.
