@@ -194,8 +194,12 @@ impl RobustArgs {
         let spec =
             crate::sweep::resolve_uncertainty(self.uncertainty.as_deref(), self.delay_ms, nominal)?;
         let seed = self.draw_seed.unwrap_or(optimiser_seed);
-        let draws = crate::sweep::draw_scenarios(&spec, nominal, seed, n)
-            .map_err(|e| e.in_file(COMMAND_LINE))?;
+        let draws = spec
+            .draws(nominal, seed, 0..n)
+            .map_err(|e| e.in_file(COMMAND_LINE))?
+            .into_iter()
+            .map(|d| d.scenario)
+            .collect();
         let mut record = toml::Table::new();
         record.insert("draws".into(), toml::Value::Integer(n as i64));
         record.insert("draw_seed".into(), toml::Value::Integer(seed as i64));

@@ -14,7 +14,7 @@ use crate::tuning::{tune, TuningProblem};
 use anyhow::Context;
 use clap::Args;
 use controller::fuzzy::It2FuzzyScheduler;
-use controller::schedule::{check_fuzzy_config_for_law, load_fuzzy_config, GainSchedule};
+use controller::schedule::{fuzzy_scheduler_for_law, GainSchedule};
 use controller::LawKind;
 use shared::contract::inputs::{resolve_scenario, COMMAND_LINE};
 use shared::contract::metrics::ChannelMetrics;
@@ -515,14 +515,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<i32> {
         .into_iter()
         .map(|c| args.optimiser.problem(nominal.clone(), args.law, c))
         .collect::<Result<_, _>>()?;
-    let fuzzy_config = load_fuzzy_config(args.fuzzy_config.as_deref())?;
-    let fuzzy_file = args.fuzzy_config.as_ref().map_or_else(
-        || "<default fuzzy configuration>".into(),
-        |p| p.display().to_string(),
-    );
-    check_fuzzy_config_for_law(&fuzzy_config, args.law, nominal.dt_s, &fuzzy_file)?;
-    let scheduler = It2FuzzyScheduler::new(fuzzy_config)
-        .map_err(|e| controller::schedule::fuzzy_config_error(&fuzzy_file, e))?;
+    let scheduler = fuzzy_scheduler_for_law(args.fuzzy_config.as_deref(), args.law, nominal.dt_s)?;
     let dir = run_directory(args.out.as_deref(), &format!("compare-{}", nominal.name))?;
 
     let started = std::time::Instant::now();
@@ -684,9 +677,9 @@ fn held_out_sweep(
     let tuned_on = r.robust.unwrap_or(0);
     let spec = crate::sweep::resolve_uncertainty(r.uncertainty.as_deref(), r.delay_ms, nominal)?;
     let seed = r.draw_seed.unwrap_or(optimiser_seed);
-    let draws: Vec<_> = (tuned_on..tuned_on + args.held_out)
-        .map(|i| spec.draw(nominal, seed, i))
-        .collect();
+    let draws = spec
+        .draws(nominal, seed, tuned_on..tuned_on + args.held_out)
+        .map_err(|e| e.in_file(COMMAND_LINE))?;
     let bar = indicatif::ProgressBar::new((draws.len() * contenders.len()) as u64);
     let results =
         crate::sweep::run_draws(&draws, contenders, args.law, args.optimiser.threads, &bar)?;

@@ -161,56 +161,15 @@ impl TuningProblem {
         }
     }
 
-    /// The risk over the draws, stopping as soon as it provably reaches `cutoff`. Every
-    /// per-draw fitness is ≥ 0, so for the mean the draws done bound it from below; for the
-    /// worst, any one draw does; for the p90, the draws whose fitness reached the cutoff do
-    /// once there are more of them than the ranks above the p90.
+    /// The risk over the draws, simulated together, stopping as soon as it provably reaches
+    /// `cutoff`. Every per-draw fitness is ≥ its cost so far capped at [`PENALTY`] (below which a
+    /// failed run never scores), so for the mean the runs stop together once the sum of those
+    /// reaches N·cutoff (the stop rule looks at all runs, not one: a run's record is then not
+    /// `simulate_while`'s, only its bound); for the p90 and the worst, each run stops at the
+    /// cutoff on its own, and stopped runs hold bounds ≥ cutoff that keep their ranks against
+    /// the exact values below it. Below the cutoff the value is exact; at or above it, a bound
+    /// ≥ cutoff.
     fn evaluate_robust(
-        &self,
-        robust: &RobustCriterion,
-        gains: GainSet,
-        cutoff: f64,
-    ) -> (Evaluation, bool) {
-        let n = robust.draws.len();
-        let mut fitness = Vec::with_capacity(n);
-        let mut evaluations: Vec<Evaluation> = Vec::with_capacity(n);
-        let mut stopped_any = false;
-        let above_p90 = n - ((0.9 * n as f64).ceil() as usize).clamp(1, n);
-        let mut at_cutoff = 0;
-        for scenario in &robust.draws {
-            let done: f64 = fitness.iter().sum();
-            let draw_cutoff = match robust.risk {
-                Risk::Mean => n as f64 * cutoff - done,
-                Risk::P90 | Risk::Worst => cutoff,
-            };
-            let (e, stopped) = self.evaluate_on(scenario, gains, draw_cutoff);
-            stopped_any |= stopped;
-            fitness.push(e.fitness);
-            evaluations.push(e);
-            let proven = match robust.risk {
-                Risk::Mean => stopped,
-                Risk::Worst => e.fitness >= cutoff,
-                Risk::P90 => {
-                    if e.fitness >= cutoff {
-                        at_cutoff += 1;
-                    }
-                    at_cutoff > above_p90
-                }
-            };
-            if proven && fitness.len() < n {
-                stopped_any = true;
-                break;
-            }
-        }
-        Self::aggregate(robust, &evaluations, stopped_any, cutoff)
-    }
-
-    /// [`TuningProblem::evaluate_robust`] with the draws simulated together. For the mean, the
-    /// runs stop together once the sum of their costs so far (each capped at [`PENALTY`], below
-    /// which a failed run never scores) reaches N·cutoff; for the p90 and the worst, each run
-    /// stops at the cutoff on its own. Below the cutoff the value is exact, as in the sequential
-    /// evaluation; at or above it, it is a bound ≥ cutoff.
-    fn evaluate_robust_batch(
         &self,
         robust: &RobustCriterion,
         gains: GainSet,
@@ -227,6 +186,9 @@ impl TuningProblem {
         let mut total = 0.0;
         let runs = simulate_batch_while(&setups, |i, m| match robust.risk {
             Risk::Mean => {
+                if !m.samples().is_multiple_of(self.check_every()) {
+                    return Continue::Yes;
+                }
                 let cost = self.cost_so_far(m).min(PENALTY);
                 total += cost - so_far[i];
                 so_far[i] = cost;
@@ -244,27 +206,21 @@ impl TuningProblem {
         Self::aggregate(robust, &evaluations, stopped_any, cutoff)
     }
 
-    /// The risk of the per-draw evaluations done (all N, or fewer when the sequential
-    /// evaluation stopped), as the optimiser's value: exact below `cutoff`, a bound ≥ it once
-    /// any draw stopped there.
+    /// The risk of the per-draw evaluations as the optimiser's value: exact below `cutoff`, a
+    /// bound ≥ it once any draw stopped there.
     fn aggregate(
         robust: &RobustCriterion,
         evaluations: &[Evaluation],
         stopped_any: bool,
         cutoff: f64,
     ) -> (Evaluation, bool) {
-        let n = robust.draws.len();
         let fitness: Vec<f64> = evaluations.iter().map(|e| e.fitness).collect();
-        let complete = fitness.len() == n;
-        let value = match (complete, robust.risk) {
-            // A draw stopped: the mean is ≥ cutoff, whatever the rounding of the sum.
-            (true, Risk::Mean) if stopped_any => robust.risk.of(&fitness).max(cutoff),
-            // Stopped draws hold lower bounds ≥ cutoff, which keep their ranks against the
-            // exact values below it: the p90 and the worst are exact below the cutoff.
-            (true, _) => robust.risk.of(&fitness),
-            (false, Risk::Mean) => (fitness.iter().sum::<f64>() / n as f64).max(cutoff),
-            (false, Risk::Worst) => robust.risk.of(&fitness).max(cutoff),
-            (false, Risk::P90) => cutoff,
+        let value = robust.risk.of(&fitness);
+        // A draw stopped: the mean is ≥ cutoff, whatever the rounding of the sum.
+        let value = if stopped_any && robust.risk == Risk::Mean {
+            value.max(cutoff)
+        } else {
+            value
         };
         let failed = evaluations
             .iter()
@@ -281,9 +237,7 @@ impl TuningProblem {
                 None if stopped_any => Status::Aborted,
                 None => Status::Completed,
             },
-            reached: evaluations.iter().map(|e| e.reached).fold(1.0, f64::min)
-                * fitness.len() as f64
-                / n as f64,
+            reached: evaluations.iter().map(|e| e.reached).fold(1.0, f64::min),
         };
         (evaluation, stopped_any)
     }
@@ -301,7 +255,7 @@ impl TuningProblem {
         if let Some(robust) = &self.robust {
             return gains
                 .iter()
-                .map(|&g| self.evaluate_robust_batch(robust, g, cutoff))
+                .map(|&g| self.evaluate_robust(robust, g, cutoff))
                 .collect();
         }
         let setups: Vec<SimulationSetup> = gains
@@ -314,13 +268,24 @@ impl TuningProblem {
             .collect()
     }
 
+    /// Cycles between looks at the cost so far: with an effort term it takes the metrics'
+    /// summary, too dear for every cycle.
+    fn check_every(&self) -> u64 {
+        if self.effort_weight > 0.0 {
+            16
+        } else {
+            1
+        }
+    }
+
     /// Whether a run whose metrics so far are `m` can stop at `cutoff`.
     fn stop_at(&self, m: &MetricsAccumulator, cutoff: f64) -> Continue {
         // Only the cost of a completed run is bounded below by its cost so far; a run that
         // will fail scores ≥ PENALTY, so stopping is safe only for cutoffs below that.
         let stop_allowed = cutoff < PENALTY;
-        let check_every = if self.effort_weight > 0.0 { 16 } else { 1 };
-        if stop_allowed && m.samples().is_multiple_of(check_every) && self.cost_so_far(m) >= cutoff
+        if stop_allowed
+            && m.samples().is_multiple_of(self.check_every())
+            && self.cost_so_far(m) >= cutoff
         {
             Continue::Stop
         } else {
@@ -603,7 +568,12 @@ mod tests {
     fn robust(risk: Risk) -> TuningProblem {
         let mut p = slalom(Criterion::Iae);
         let spec = crate::sweep::uncertainty::UncertaintySpec::plant_percent(20.0);
-        let mut draws = crate::sweep::draw_scenarios(&spec, &p.scenario, 3, 6).unwrap();
+        let mut draws: Vec<Scenario> = spec
+            .draws(&p.scenario, 3, 0..6)
+            .unwrap()
+            .into_iter()
+            .map(|d| d.scenario)
+            .collect();
         // One draw with a torque delay under which small T fails.
         draws[2].add_faults(&[shared::contract::faults::Fault::DelayTorque {
             at_s: 0.0,
@@ -615,7 +585,7 @@ mod tests {
     }
 
     #[test]
-    fn robust_evaluations_batched_or_not_agree_below_the_cutoff_and_bound_it_above() {
+    fn robust_evaluations_alone_or_batched_agree_below_the_cutoff_and_bound_it_above() {
         let sets = [
             GainSet::PAPER_DEFAULT,
             GainSet::new(455.0, 497.0, 0.002, 0.002),

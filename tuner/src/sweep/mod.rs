@@ -17,15 +17,14 @@ use crate::simulation::SimulationSetup;
 use crate::tuning::{tune, TuningProblem};
 use anyhow::Context;
 use clap::{Args, Subcommand};
-use controller::fuzzy::It2FuzzyScheduler;
-use controller::schedule::{check_fuzzy_config_for_law, load_fuzzy_config, GainSchedule};
+use controller::schedule::{fuzzy_scheduler_for_law, GainSchedule};
 use controller::{validate_gains, LawKind};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use shared::contract::gains::GainFile;
 use shared::contract::inputs::{resolve_scenario, COMMAND_LINE};
 use shared::output::run_directory;
-use shared::{ConfigError, FieldError, GainSet, Scenario, Status};
+use shared::{ConfigError, GainSet, Scenario, Status};
 use stats::{Measure, RunRecord, Stats};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -394,16 +393,8 @@ fn sources(args: &SweepArgs, nominal: &Scenario) -> anyhow::Result<Vec<Contender
         schedule: GainSchedule::Fixed,
     };
     let fuzzy_wanted = args.fuzzy || args.fuzzy_config.is_some();
-    let scheduler = || -> anyhow::Result<It2FuzzyScheduler> {
-        let config = load_fuzzy_config(args.fuzzy_config.as_deref())?;
-        let file = args.fuzzy_config.as_ref().map_or_else(
-            || "<default fuzzy configuration>".into(),
-            |p| p.display().to_string(),
-        );
-        check_fuzzy_config_for_law(&config, args.law, nominal.dt_s, &file)?;
-        It2FuzzyScheduler::new(config)
-            .map_err(|e| controller::schedule::fuzzy_config_error(&file, e).into())
-    };
+    let scheduler =
+        || fuzzy_scheduler_for_law(args.fuzzy_config.as_deref(), args.law, nominal.dt_s);
     let mut out = Vec::new();
     if args.compare {
         let all = contenders(scheduler()?, |criterion| {
@@ -564,19 +555,10 @@ fn sweep(args: &SweepArgs) -> anyhow::Result<i32> {
     let sources = sources(args, &nominal)?;
     let out = run_directory(args.out.as_deref(), &format!("sweep-{}", nominal.name))?;
 
-    let indices: Vec<u64> = (0..args.runs)
-        .filter(|i| shard.is_none_or(|s| s.contains(*i)))
-        .collect();
-    let draws: Vec<uncertainty::Draw> = indices
-        .iter()
-        .map(|&i| {
-            let draw = spec.draw(&nominal, args.seed, i);
-            draw.scenario
-                .validate()
-                .map_err(|e| e.within(&format!("draw {i}")).in_file(COMMAND_LINE))?;
-            Ok(draw)
-        })
-        .collect::<Result<_, ConfigError>>()?;
+    let indices = (0..args.runs).filter(|i| shard.is_none_or(|s| s.contains(*i)));
+    let draws = spec
+        .draws(&nominal, args.seed, indices)
+        .map_err(|e| e.in_file(COMMAND_LINE))?;
 
     let started = Instant::now();
     let bar = runs_bar((draws.len() * sources.len()) as u64);
@@ -900,24 +882,6 @@ fn identity_difference(a: &SweepIdentity, b: &SweepIdentity) -> String {
         }
     }
     String::new()
-}
-
-/// Builds `count` draws of `spec` from `seed`, each a validated scenario.
-pub fn draw_scenarios(
-    spec: &UncertaintySpec,
-    nominal: &Scenario,
-    seed: u64,
-    count: u64,
-) -> Result<Vec<Scenario>, FieldError> {
-    (0..count)
-        .map(|i| {
-            let draw = spec.draw(nominal, seed, i);
-            draw.scenario
-                .validate()
-                .map_err(|e| e.within(&format!("draw {i}")))?;
-            Ok(draw.scenario)
-        })
-        .collect()
 }
 
 #[cfg(test)]

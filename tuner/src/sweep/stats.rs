@@ -151,14 +151,17 @@ pub struct Stats {
     pub worst: Option<f64>,
 }
 
-/// The ⌈p·n⌉-th smallest of `sorted` (nearest rank), 1 ≤ rank ≤ n.
+/// The index of the ⌈p·n⌉-th smallest of n sorted values (nearest rank, 1 ≤ rank ≤ n); n ≥ 1.
+fn nearest_rank_index(n: usize, p: f64) -> usize {
+    ((p * n as f64).ceil() as usize).clamp(1, n) - 1
+}
+
+/// The ⌈p·n⌉-th smallest of `sorted` (nearest rank), `None` when empty or not finite.
 pub fn nearest_rank(sorted: &[f64], p: f64) -> Option<f64> {
     if sorted.is_empty() {
         return None;
     }
-    let n = sorted.len();
-    let rank = ((p * n as f64).ceil() as usize).clamp(1, n);
-    Some(sorted[rank - 1]).filter(|v| v.is_finite())
+    Some(sorted[nearest_rank_index(sorted.len(), p)]).filter(|v| v.is_finite())
 }
 
 impl Stats {
@@ -210,13 +213,12 @@ impl Risk {
         match self {
             Risk::Mean => values.iter().sum::<f64>() / values.len().max(1) as f64,
             Risk::P90 => {
-                let mut sorted = values.to_vec();
-                sorted.sort_by(f64::total_cmp);
-                let n = sorted.len();
-                if n == 0 {
+                if values.is_empty() {
                     return 0.0;
                 }
-                sorted[((0.9 * n as f64).ceil() as usize).clamp(1, n) - 1]
+                let mut sorted = values.to_vec();
+                sorted.sort_by(f64::total_cmp);
+                sorted[nearest_rank_index(sorted.len(), 0.9)]
             }
             Risk::Worst => values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         }

@@ -459,8 +459,9 @@ impl UncertaintySpec {
             nominal: 1.0,
             ..any
         };
-        let (q, v) = (nominal.initial.q, nominal.initial.v);
-        let entries: [(&'static str, Option<Quantity>, Support); 19] = [
+        // Initial-state entries are offsets added to the scenario's state, so their nominal is
+        // 0 (and a relative spread of them is refused).
+        let entries: [(&'static str, Option<Quantity>, Support); 18] = [
             ("plant.mass", self.plant.mass, positive(p.mass)),
             (
                 "plant.inertia_body",
@@ -501,56 +502,12 @@ impl UncertaintySpec {
                 self.actuator.delay_ms,
                 non_negative(MAX_TORQUE_DELAY_S * 1e3),
             ),
-            (
-                "initial.x",
-                self.initial.x,
-                Support {
-                    nominal: q[0],
-                    ..any
-                },
-            ),
-            (
-                "initial.y",
-                self.initial.y,
-                Support {
-                    nominal: q[1],
-                    ..any
-                },
-            ),
-            (
-                "initial.theta",
-                self.initial.theta,
-                Support {
-                    nominal: q[2],
-                    ..any
-                },
-            ),
-            (
-                "initial.psi",
-                self.initial.psi,
-                Support {
-                    nominal: q[3],
-                    ..any
-                },
-            ),
-            (
-                "initial.v",
-                self.initial.v,
-                Support {
-                    nominal: v[0],
-                    ..any
-                },
-            ),
-            (
-                "initial.psi_dot",
-                self.initial.psi_dot,
-                Support {
-                    nominal: v[1],
-                    ..any
-                },
-            ),
-            // Reserved so that slots keep their numbers if a quantity is added.
-            ("", None, any),
+            ("initial.x", self.initial.x, any),
+            ("initial.y", self.initial.y, any),
+            ("initial.theta", self.initial.theta, any),
+            ("initial.psi", self.initial.psi, any),
+            ("initial.v", self.initial.v, any),
+            ("initial.psi_dot", self.initial.psi_dot, any),
         ];
         entries
             .into_iter()
@@ -579,6 +536,25 @@ impl UncertaintySpec {
         Ok(())
     }
 
+    /// Draws `indices` of `seed`, each a scenario that validates; errors name `draw i.field`.
+    pub fn draws(
+        &self,
+        nominal: &Scenario,
+        seed: u64,
+        indices: impl IntoIterator<Item = u64>,
+    ) -> Result<Vec<Draw>, FieldError> {
+        indices
+            .into_iter()
+            .map(|i| {
+                let draw = self.draw(nominal, seed, i);
+                draw.scenario
+                    .validate()
+                    .map_err(|e| e.within(&format!("draw {i}")))?;
+                Ok(draw)
+            })
+            .collect()
+    }
+
     /// Draw `index` of `seed`.
     pub fn draw(&self, nominal: &Scenario, seed: u64, index: u64) -> Draw {
         let mut values = BTreeMap::new();
@@ -586,13 +562,10 @@ impl UncertaintySpec {
         rng.set_stream(index);
         for (q, slot) in self.quantities(nominal) {
             rng.set_word_pos(slot.stream_slot << 16);
-            // Relative spreads scale the scenario's value; absolute ones of initial offsets and
-            // sensor terms are the value itself.
-            let nominal_value = match q {
-                Quantity::Relative { .. } => slot.support.nominal,
-                _ => 0.0,
-            };
-            values.insert(slot.name.to_string(), q.sample(nominal_value, &mut rng));
+            values.insert(
+                slot.name.to_string(),
+                q.sample(slot.support.nominal, &mut rng),
+            );
         }
         rng.set_word_pos(NOISE_SEED_SLOT << 16);
         let noise_seed: u64 = rng.gen();
@@ -696,4 +669,106 @@ fn apply(
         s.description = format!("{} with draw {index} of a sweep", nominal.name);
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A spec that sets every quantity, each away from the scenario's value.
+    fn everything() -> UncertaintySpec {
+        let r = Some(Quantity::Relative {
+            pct: 10.0,
+            spread: Spread::Uniform,
+        });
+        let off = Some(Quantity::Uniform {
+            min: 0.01,
+            max: 0.02,
+        });
+        UncertaintySpec {
+            plant: PlantUncertainty {
+                mass: r,
+                inertia_body: r,
+                inertia_wheel: r,
+                wheelbase: r,
+                wheel_radius: r,
+            },
+            disturbance: DisturbanceUncertainty {
+                amplitude: Some(Quantity::Fixed(2.0)),
+                frequency: Some(Quantity::Fixed(3.0)),
+            },
+            sensor: SensorUncertainty {
+                noise_std_v: off,
+                noise_std_psi_dot: off,
+                bias_v: off,
+                bias_psi_dot: off,
+            },
+            actuator: ActuatorUncertainty {
+                delay_ms: Some(Quantity::Fixed(3.0)),
+            },
+            initial: InitialUncertainty {
+                x: off,
+                y: off,
+                theta: off,
+                psi: off,
+                v: off,
+                psi_dot: off,
+            },
+        }
+    }
+
+    #[test]
+    fn every_quantity_of_the_spec_reaches_the_drawn_scenario() {
+        let nominal = Scenario::resolve("slalom-disturbed").unwrap();
+        let spec = everything();
+        spec.validate(&nominal).unwrap();
+        let draw = spec.draw(&nominal, 1, 0);
+        assert_eq!(draw.values.len(), spec.entries(&nominal).len());
+        let (n, s) = (&nominal, &draw.scenario);
+        let v = |name: &str| draw.values[name];
+        assert_eq!(s.plant.mass, v("plant.mass"));
+        assert_eq!(s.plant.inertia_body, v("plant.inertia_body"));
+        assert_eq!(s.plant.inertia_wheel, v("plant.inertia_wheel"));
+        assert_eq!(s.plant.wheelbase, v("plant.wheelbase"));
+        assert_eq!(s.plant.wheel_radius, v("plant.wheel_radius"));
+        assert_ne!(s.plant.mass, n.plant.mass);
+        let DisturbanceSpec::Paper { gain, omega } = s.disturbance[0] else {
+            panic!("{:?}", s.disturbance)
+        };
+        assert_eq!((gain, omega), ([2.0, 2.0], 3.0 * std::f64::consts::PI));
+        for i in 0..5 {
+            let name = ["initial.x", "initial.y", "initial.theta", "initial.psi"].get(i);
+            if let Some(name) = name {
+                assert_eq!(s.initial.q[i], n.initial.q[i] + v(name), "{name}");
+            }
+        }
+        assert_eq!(s.initial.v[0], n.initial.v[0] + v("initial.v"));
+        assert_eq!(s.initial.v[1], n.initial.v[1] + v("initial.psi_dot"));
+        let faults: Vec<&str> = s.fault.iter().map(|f| f.name()).collect();
+        assert_eq!(faults, ["sensor-noise", "sensor-bias", "delay-torque"]);
+        assert!(s
+            .fault
+            .iter()
+            .any(|f| matches!(f, Fault::SensorNoise { std, .. }
+            if *std == [v("sensor.noise_std_v"), v("sensor.noise_std_psi_dot")])));
+        assert!(s
+            .fault
+            .iter()
+            .any(|f| matches!(f, Fault::SensorBias { value, .. }
+            if *value == [v("sensor.bias_v"), v("sensor.bias_psi_dot")])));
+        s.validate().unwrap();
+    }
+
+    #[test]
+    fn initial_offsets_take_no_relative_spread() {
+        let mut nominal = Scenario::resolve("slalom").unwrap();
+        nominal.initial.v = [0.5, 0.0];
+        let mut spec = UncertaintySpec::default();
+        spec.initial.v = Some(Quantity::Relative {
+            pct: 10.0,
+            spread: Spread::Uniform,
+        });
+        let err = spec.validate(&nominal).unwrap_err();
+        assert_eq!(err.field, "initial.v.pct");
+    }
 }
