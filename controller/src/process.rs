@@ -10,11 +10,12 @@ use crate::{Controller, LawKind};
 use anyhow::Context;
 use clap::Parser;
 use plant::RobotState;
+use shared::contract::admission::{Announcements, Rejection, RejectionCounts};
 use shared::contract::gains::RefusedGainSet;
 use shared::contract::wire::{
     Event, EventSample, GainSample, LoopReport, StateSample, TorqueSample,
 };
-use shared::ipc::{self, ControllerPorts, Role, RunId, StackNode};
+use shared::ipc::{self, ControllerPorts, PublisherRule, Role, RunId, StackNode};
 use shared::os::realtime::{monotonic_ns, request_realtime};
 use shared::{ConfigError, GainSet, Scenario};
 use std::time::Duration;
@@ -46,6 +47,10 @@ pub struct ControllerArgs {
     pub rt_priority: i32,
     #[arg(long)]
     pub cpu: Option<usize>,
+    /// The supervisor that started this controller: gain sets are taken only from it and from
+    /// `supervisor gains`. Without it, from any publisher whose port is named `supervisor`.
+    #[arg(long)]
+    pub supervisor_pid: Option<i32>,
 }
 
 impl ControllerArgs {
@@ -69,6 +74,7 @@ impl ControllerArgs {
             rt,
             rt_priority,
             cpu,
+            supervisor_pid,
         } = self;
         let mut args = vec![
             "--run-id".to_string(),
@@ -90,6 +96,9 @@ impl ControllerArgs {
         }
         if let Some(cpu) = cpu {
             args.extend(["--cpu".to_string(), cpu.to_string()]);
+        }
+        if let Some(pid) = supervisor_pid {
+            args.extend(["--supervisor-pid".to_string(), pid.to_string()]);
         }
         args
     }
@@ -129,6 +138,9 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<i32> {
         await_scheduled: args.await_scheduled_gains,
         reported_non_finite: false,
         deferred: None,
+        supervisor: PublisherRule::supervisor(args.supervisor_pid),
+        refused: RejectionCounts::default(),
+        announcements: Announcements::default(),
     };
     let sent = |lp: &ControllerLoop| lp.ports.torque.next_seq() + lp.ports.events.next_seq();
     let before = shared::os::alloc_counter::allocations();
@@ -141,6 +153,7 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<i32> {
         samples_sent: loop_sent,
         states_answered: answered,
     };
+    lp.announce_tally()?;
     lp.ports.events.send(EventSample::new(
         Event::Stopped { report },
         0.0,
@@ -182,6 +195,11 @@ struct ControllerLoop {
     reported_non_finite: bool,
     /// A gain set computed from the state being answered: it applies from the next cycle.
     deferred: Option<GainSample>,
+    /// Whose gain sets are the supervisor's (or `supervisor gains`'s).
+    supervisor: PublisherRule,
+    /// Gain sets refused because a stranger sent them.
+    refused: RejectionCounts,
+    announcements: Announcements,
 }
 
 impl ControllerLoop {
@@ -234,7 +252,7 @@ impl ControllerLoop {
         }
         // A shared-memory check first: no syscall in the common case of no new gain set.
         if self.ports.gains.has_samples()? {
-            self.ports.gains.drain(|g| inbox.sort(g))?;
+            self.take_gains(&mut inbox, t_s)?;
         }
         if let (true, Some(prev)) = (self.await_scheduled, previous) {
             let deadline = monotonic_ns() + SCHEDULED_GAINS_TIMEOUT.as_nanos() as u64;
@@ -247,7 +265,7 @@ impl ControllerLoop {
                     .gains
                     .listener()
                     .timed_wait(|_| {}, Duration::from_millis(20));
-                self.ports.gains.drain(|g| inbox.sort(g))?;
+                self.take_gains(&mut inbox, t_s)?;
             }
         }
         self.deferred = inbox.future;
@@ -255,6 +273,63 @@ impl ControllerLoop {
             Some(g) => self.apply(&g, t_s),
             None => Ok(()),
         }
+    }
+
+    /// Sorts every queued gain set from the supervisor into `inbox`; a set from anyone else is
+    /// refused, counted and announced (the first, then at most one a second).
+    fn take_gains(&mut self, inbox: &mut GainInbox, t_s: f64) -> anyhow::Result<()> {
+        let (ports, refused, announcements) =
+            (&self.ports, &mut self.refused, &mut self.announcements);
+        let mut failure = None;
+        ports.gains.drain_judged(self.supervisor, |g, origin| {
+            if origin.trusted {
+                inbox.sort(g);
+                return;
+            }
+            let count = refused.count(Rejection::Foreign);
+            if announcements.due(Rejection::Foreign, monotonic_ns()) {
+                let sent = ports.events.send(EventSample::with_args(
+                    Event::SamplesRejected {
+                        role: Role::Controller,
+                        reason: Rejection::Foreign,
+                        count,
+                    },
+                    t_s,
+                    format_args!(
+                        "gain set {} {}: refused ({count} so far)",
+                        g.id,
+                        Rejection::Foreign.describe()
+                    ),
+                ));
+                if let Err(e) = sent {
+                    failure.get_or_insert(e);
+                }
+            }
+        })?;
+        match failure {
+            Some(e) => Err(e.into()),
+            None => Ok(()),
+        }
+    }
+
+    /// The final count of gain sets refused from strangers.
+    fn announce_tally(&self) -> anyhow::Result<()> {
+        let count = self.refused.get(Rejection::Foreign);
+        if count > 0 {
+            self.ports.events.send(EventSample::with_args(
+                Event::SamplesRejected {
+                    role: Role::Controller,
+                    reason: Rejection::Foreign,
+                    count,
+                },
+                0.0,
+                format_args!(
+                    "{count} gain sets {}: refused in the run",
+                    Rejection::Foreign.describe()
+                ),
+            ))?;
+        }
+        Ok(())
     }
 
     fn apply(&mut self, sample: &GainSample, t_s: f64) -> anyhow::Result<()> {

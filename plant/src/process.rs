@@ -13,8 +13,9 @@
 use crate::{FailSafe, FailSafeChange, Plant, PlantStop};
 use anyhow::Context;
 use clap::{Parser, ValueEnum};
+use shared::contract::admission::{Announcements, Rejection, TorqueAdmission};
 use shared::contract::wire::{Event, EventSample, LoopReport, StateSample, TorqueSample};
-use shared::ipc::{self, PlantPorts, Role, RunId};
+use shared::ipc::{self, PlantPorts, PublisherRule, Role, RunId};
 use shared::os::realtime::{monotonic_ns, request_realtime, set_timer_slack_1ns, sleep_until};
 use shared::Scenario;
 use std::time::Duration;
@@ -71,6 +72,10 @@ pub struct PlantArgs {
     pub rt_priority: i32,
     #[arg(long)]
     pub cpu: Option<usize>,
+    /// The supervisor that started this plant: torque is taken only from a controller it
+    /// started. Without it, from any publisher whose port is named `controller`.
+    #[arg(long)]
+    pub supervisor_pid: Option<i32>,
 }
 
 impl PlantArgs {
@@ -96,6 +101,7 @@ impl PlantArgs {
             rt,
             rt_priority,
             cpu,
+            supervisor_pid,
         } = self;
         let mut args = vec![
             "--run-id".to_string(),
@@ -120,6 +126,9 @@ impl PlantArgs {
         }
         if let Some(cpu) = cpu {
             args.extend(["--cpu".to_string(), cpu.to_string()]);
+        }
+        if let Some(pid) = supervisor_pid {
+            args.extend(["--supervisor-pid".to_string(), pid.to_string()]);
         }
         args
     }
@@ -185,6 +194,7 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<i32> {
     }
     let lateness = lp.lateness_ns;
     lp.publish(StateSample::FLAG_FINAL | ending.flags, lateness)?;
+    lp.announce_tally()?;
     lp.ports.events.send(ending.stopped)?;
     tracing::info!(
         "plant: {}; {loop_allocations} allocations in the loop",
@@ -261,6 +271,11 @@ struct PlantLoop {
     failsafe: FailSafe,
     /// seq of the last published state, which the next torque must answer.
     last_seq: u64,
+    /// Whose torque samples are the run's controller's.
+    controller: PublisherRule,
+    /// The judge of every torque sample (shared::contract::admission).
+    admission: TorqueAdmission,
+    announcements: Announcements,
     failsafe_cycles: u64,
     missed: u64,
     lateness_ns: i64,
@@ -278,6 +293,9 @@ impl PlantLoop {
             torque_timeout: Duration::from_millis(args.torque_timeout_ms),
             failsafe: FailSafe::new(args.failsafe_after),
             last_seq: 0,
+            controller: PublisherRule::controller(args.supervisor_pid),
+            admission: TorqueAdmission::new(scenario.plant.torque_limit),
+            announcements: Announcements::default(),
             failsafe_cycles: 0,
             missed: 0,
             lateness_ns: 0,
@@ -314,16 +332,69 @@ impl PlantLoop {
         Ok(())
     }
 
-    /// Takes every queued torque; returns the newest that answers the last state.
+    /// Takes every queued torque; returns the newest the run's controller sent in answer to
+    /// the last state that is valid (clamped to the torque limits). Every other sample is
+    /// counted by reason and announced (the first, then at most one a second per reason).
     fn fresh_torque(&mut self) -> anyhow::Result<Option<TorqueSample>> {
-        let wanted = self.last_seq;
+        let awaited = self.last_seq;
+        let t_s = self.plant.time();
         let mut fresh = None;
-        self.ports.torque.drain(|t| {
-            if t.state_seq == wanted {
-                fresh = Some(t);
+        let mut failure = None;
+        let (ports, admission, announcements) =
+            (&self.ports, &mut self.admission, &mut self.announcements);
+        ports.torque.drain_judged(self.controller, |t, origin| {
+            let announce = |reason: Rejection, count: u64| {
+                if !announcements.due(reason, monotonic_ns()) {
+                    return;
+                }
+                let sent = ports.events.send(EventSample::with_args(
+                    Event::SamplesRejected {
+                        role: Role::Plant,
+                        reason,
+                        count,
+                    },
+                    t_s,
+                    format_args!(
+                        "torque sample {}: {} ({count} so far)",
+                        reason.describe(),
+                        reason.verdict()
+                    ),
+                ));
+                if let Err(e) = sent {
+                    failure.get_or_insert(e);
+                }
+            };
+            if let Some(taken) = admission.admit(t, origin, awaited, announce) {
+                fresh = Some(taken);
             }
         })?;
-        Ok(fresh)
+        match failure {
+            Some(e) => Err(e.into()),
+            None => Ok(fresh),
+        }
+    }
+
+    /// The loop's final count of every reason it refused torque for, as the last word on it.
+    fn announce_tally(&self) -> anyhow::Result<()> {
+        let counts = self.admission.counts();
+        for reason in Rejection::ALL {
+            let count = counts.get(reason);
+            if count > 0 {
+                self.event(
+                    Event::SamplesRejected {
+                        role: Role::Plant,
+                        reason,
+                        count,
+                    },
+                    format_args!(
+                        "{count} torque samples {}: {} in the run",
+                        reason.describe(),
+                        reason.verdict()
+                    ),
+                )?;
+            }
+        }
+        Ok(())
     }
 
     fn run(&mut self, node: &ipc::StackNode) -> anyhow::Result<End> {

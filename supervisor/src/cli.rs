@@ -66,6 +66,7 @@ mod tests {
             rt: true,
             rt_priority: 12,
             cpu: Some(1),
+            supervisor_pid: Some(4321),
             ..PlantArgs::for_run("r2", "/tmp/a scenario.toml")
         };
         for args in [defaults, changed] {
@@ -86,6 +87,7 @@ mod tests {
             rt: true,
             rt_priority: 3,
             cpu: Some(0),
+            supervisor_pid: Some(4321),
             ..ControllerArgs::for_run("r2", "paper")
         };
         for args in [defaults, changed] {

@@ -260,32 +260,60 @@ fn bad_specs_exit_2_naming_the_file_and_field() {
 }
 
 /// Why tuning on the exact model misleads: with a 3 ms torque delay, T = 0.002 leaves `slalom`
-/// within a quarter of a second (0.224 s with the paper's k, 0.207 s with k = 1), while T = 0.004
-/// completes.
+/// within a quarter of a second on an unlimited actuator (0.224 s with the paper's k, 0.207 s
+/// with k = 1), while T = 0.004 completes. With the shipped actuator limit (2000 N·m) the same
+/// loop no longer escapes but chatters at the limit for the whole run: Σ IAE thousands of times
+/// T = 0.004's.
 #[test]
 fn a_3_ms_delay_diverges_t_0_002_and_spares_t_0_004() {
     let (_t, root) = tmp("sweep-delay");
-    let s = sweep(
-        &root,
-        &[
-            "--scenario",
-            "slalom",
-            "--uncertainty",
-            "0",
-            "--delay-ms",
-            "3",
-            "--runs",
-            "1",
-            "--gains",
-            "455,497,0.002,0.002",
-            "--gains",
-            "455,497,0.004,0.004",
-        ],
-    );
-    let r = s["results"].as_array().unwrap();
+    let slalom = shared::contract::scenario::BUILTIN_SCENARIOS
+        .iter()
+        .find(|(name, _)| *name == "slalom")
+        .unwrap()
+        .1;
+    let shipped_limit = "torque_limit = [2000.0, 20.0]";
+    assert!(slalom.contains(shipped_limit), "{slalom}");
+    let unlimited = root.join("slalom-unlimited.toml");
+    std::fs::write(
+        &unlimited,
+        slalom.replace(shipped_limit, "torque_limit = [0.0, 0.0]"),
+    )
+    .unwrap();
+    let delayed = |scenario: &str, out: &str| {
+        let s = sweep(
+            &root.join(out),
+            &[
+                "--scenario",
+                scenario,
+                "--uncertainty",
+                "0",
+                "--delay-ms",
+                "3",
+                "--runs",
+                "1",
+                "--gains",
+                "455,497,0.002,0.002",
+                "--gains",
+                "455,497,0.004,0.004",
+            ],
+        );
+        s["results"].as_array().unwrap().clone()
+    };
+    let r = delayed(unlimited.to_str().unwrap(), "unlimited");
     assert_ne!(r[0]["status"], "completed", "{}", r[0]);
     assert!(r[0]["t_s"].as_f64().unwrap() <= 0.25, "{}", r[0]);
     assert_eq!(r[1]["status"], "completed", "{}", r[1]);
+
+    let r = delayed("slalom", "limited");
+    assert_eq!(r[1]["status"], "completed", "{}", r[1]);
+    let iae = |r: &serde_json::Value| r["iae"].as_f64().unwrap_or(f64::INFINITY);
+    assert!(
+        iae(&r[0]) > 1000.0 * iae(&r[1]),
+        "T = 0.002 chatters at the limit: {} against {}",
+        r[0],
+        r[1]
+    );
 }
 
 #[test]

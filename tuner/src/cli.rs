@@ -107,6 +107,7 @@ pub fn offline_report(
         timing: None,
         samples: None,
         live: None,
+        rejected: None,
         faults: Vec::new(),
         gain_sets: vec![shared::contract::report::GainSetUse {
             id: 0,

@@ -517,6 +517,9 @@ mod tests {
         )
         .unwrap()
         .fault;
+        // An unlimited actuator, so that the delayed T = 0.002 s run diverges (the shipped limit
+        // keeps it chattering at ±2000 N·m to the end) and the batch mixes every ending.
+        problem.scenario.plant.torque_limit = [0.0; 2];
         let mut gains: Vec<GainSet> = (0..11)
             .map(|i| {
                 let x = i as f64;

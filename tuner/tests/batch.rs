@@ -82,13 +82,21 @@ fn perturbed(scale: f64) -> Scenario {
     s
 }
 
-/// T = 2 ms under a 3 ms torque delay: the slalom diverges (at 0.224 s with the paper's k).
-fn diverging() -> SimulationSetup {
-    let s = with_faults(
+/// T = 2 ms under a 3 ms torque delay: on an unlimited actuator the slalom diverges (at
+/// 0.224 s with the paper's k); with the shipped limit it chatters at ±2000 N·m to the end.
+fn delayed(unlimited: bool) -> SimulationSetup {
+    let mut s = with_faults(
         scenario("slalom"),
         "[[fault]]\nat_s = 0.0\nkind = \"delay-torque\"\ndelay_s = 0.003\nduration_s = 10.0\n",
     );
+    if unlimited {
+        s.plant.torque_limit = [0.0; 2];
+    }
     setup(s, LawKind::Sc, GainSet::new(455.0, 497.0, 0.002, 0.002))
+}
+
+fn diverging() -> SimulationSetup {
+    delayed(true)
 }
 
 fn fuzzy(s: Scenario) -> SimulationSetup {
@@ -154,6 +162,7 @@ fn setups() -> Vec<SimulationSetup> {
             GainSet::new(1.0, 500.0, 0.2, 0.002),
         ),
         setup(paper, LawKind::Sc, GainSet::PAPER_DEFAULT),
+        delayed(false),
     ]
 }
 
@@ -187,6 +196,21 @@ fn a_batch_equals_the_scalar_loop_bit_for_bit() {
     assert_eq!(faulty.outcome.status, Status::Completed);
     assert!(!faulty.faults.is_empty());
     assert_eq!(status(14), Status::Singular);
+    let saturated = batch[15].as_ref().unwrap();
+    assert_eq!(
+        saturated.outcome.status,
+        Status::Completed,
+        "the limit holds it"
+    );
+    let peak = saturated
+        .trace
+        .iter()
+        .map(|r| r.tau[0].abs())
+        .fold(0.0, f64::max);
+    assert!(
+        peak > 2000.0,
+        "the law asks for more than the actuators give: {peak}"
+    );
     assert!(batch[8].as_ref().unwrap().gain_updates.applied > 0);
 }
 

@@ -8,6 +8,7 @@
 //!   [`control`] (one period's controller output);
 //! - [`wire`]: the payloads that cross shared memory, `#[repr(C)]` and fixed in layout.
 
+pub mod admission;
 pub mod config;
 pub mod control;
 pub mod faults;

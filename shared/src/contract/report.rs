@@ -1,5 +1,6 @@
 //! report.json (DESIGN.md §7).
 
+use crate::contract::admission::RejectionCounts;
 use crate::contract::gains::GainSet;
 use crate::contract::metrics::Metrics;
 use serde::{Deserialize, Serialize};
@@ -112,6 +113,16 @@ pub struct LiveCounts {
     pub dropped: u64,
 }
 
+/// `rejected` for process runs: the input samples each process refused or clamped, by reason
+/// (shared/src/contract/admission.rs), as their loops reported them.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Rejected {
+    /// Torque samples the plant refused (or clamped, `beyond_limits`).
+    pub plant: RejectionCounts,
+    /// Gain sets the controller refused as foreign (invalid sets are `GainSetRefused` events).
+    pub controller: RejectionCounts,
+}
+
 /// One entry of `faults`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FaultRecord {
@@ -151,6 +162,9 @@ pub struct Report {
     /// Only for runs with `--live`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub live: Option<LiveCounts>,
+    /// Only for process runs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rejected: Option<Rejected>,
     #[serde(default)]
     pub faults: Vec<FaultRecord>,
     #[serde(default)]

@@ -500,11 +500,14 @@ mod tests {
     #[test]
     fn bad_fields_are_named() {
         let base = BUILTIN_SCENARIOS[2].1;
+        // The shipped scenario has a [plant] table already: a field goes into it.
+        let in_plant = |line: &str| base.replace("[plant]\n", &format!("[plant]\n{line}\n"));
+        assert!(base.contains("[plant]\n"), "{base}");
         let cases = [
             (base.replace("duration_s = 10.0", "duration_s = -1.0"), "duration_s"),
             (base.replace("duration_s = 10.0", "duration_s = nan"), "duration_s"),
-            (format!("{base}\n[plant]\nwheel_radius = 0.0\n"), "plant.wheel_radius"),
-            (format!("{base}\n[plant]\nmass = \"heavy\"\n"), "plant.mass"),
+            (in_plant("wheel_radius = 0.0"), "plant.wheel_radius"),
+            (in_plant("mass = \"heavy\""), "plant.mass"),
             (
                 format!("{base}\n[[disturbance]]\nkind = \"step\"\nat_s = 12.0\nvalue = [1.0, 0.0]\n"),
                 "disturbance[0].at_s",

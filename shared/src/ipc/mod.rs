@@ -149,6 +149,7 @@
 mod error;
 mod handshake;
 mod ports;
+mod provenance;
 mod qos;
 mod services;
 mod stale;
@@ -162,6 +163,7 @@ pub use handshake::{
 pub use ports::{
     ControllerPorts, Inlet, InletStats, Outlet, PlantPorts, SupervisorPorts, WireSample,
 };
+pub use provenance::{Launcher, Provenance, PublisherRule};
 pub use qos::{open_event, open_pubsub, qos, Qos};
 pub use services::{
     config, create_node, init_logging, service_name, RunId, StackNode, Svc, Topic, LOG_ENV,

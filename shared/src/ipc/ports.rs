@@ -13,11 +13,14 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::publish_subscribe;
 
 use super::handshake::await_peers;
+use super::provenance::{Provenance, PublisherRule};
 use super::qos::{open_event, open_pubsub, qos};
 use super::services::{service_name, RunId, Svc, Topic};
 use super::{iox, IpcError, Role};
+use crate::contract::admission::Origin;
 use crate::contract::wire::{EventSample, GainSample, StateSample, TorqueSample};
 
 fn port_name(role: Role) -> Result<PortName, IpcError> {
@@ -158,8 +161,12 @@ pub struct InletStats {
 pub struct Inlet<T: WireSample> {
     listener: Listener<Svc>,
     subscriber: Subscriber<Svc, T, ()>,
+    /// The service, whose dynamic configuration names the publishers ([`Inlet::drain_judged`]).
+    service: publish_subscribe::PortFactory<Svc, T, ()>,
     last_seq: std::cell::RefCell<Vec<(UniquePublisherId, u64)>>,
     stats: Cell<InletStats>,
+    /// The verdicts of [`Inlet::drain_judged`] on the publishers seen so far.
+    provenance: std::cell::RefCell<Option<Provenance>>,
 }
 
 impl<T: WireSample> Inlet<T> {
@@ -173,7 +180,8 @@ impl<T: WireSample> Inlet<T> {
             .name(&name)
             .create()
             .map_err(iox(format!("{what}: listener")))?;
-        let subscriber = open_pubsub::<T>(node, run, topic)?
+        let service = open_pubsub::<T>(node, run, topic)?;
+        let subscriber = service
             .subscriber_builder()
             .name(&name)
             .create()
@@ -181,8 +189,10 @@ impl<T: WireSample> Inlet<T> {
         Ok(Self {
             listener,
             subscriber,
+            service,
             last_seq: Default::default(),
             stats: Cell::new(InletStats::default()),
+            provenance: Default::default(),
         })
     }
 
@@ -200,6 +210,11 @@ impl<T: WireSample> Inlet<T> {
 
     /// Takes the oldest queued sample (copied out of shared memory), if any.
     pub fn take(&self) -> Result<Option<T>, IpcError> {
+        Ok(self.take_with_origin()?.map(|(value, _)| value))
+    }
+
+    /// [`Inlet::take`] with the sample's publisher, from its iceoryx2 header.
+    fn take_with_origin(&self) -> Result<Option<(T, UniquePublisherId)>, IpcError> {
         let Some(sample) = self.subscriber.receive().map_err(iox("receive"))? else {
             return Ok(None);
         };
@@ -207,7 +222,51 @@ impl<T: WireSample> Inlet<T> {
         let origin = sample.origin();
         drop(sample);
         self.account(origin, value.seq());
-        Ok(Some(value))
+        Ok(Some((value, origin)))
+    }
+
+    /// [`Inlet::drain`] that tells `f` where each sample comes from: its publisher, and whether
+    /// that is the peer `rule` describes or a stranger. Each publisher is looked up once, in the
+    /// service's dynamic configuration (its port name and node pid), without allocating.
+    pub fn drain_judged(
+        &self,
+        rule: PublisherRule,
+        mut f: impl FnMut(T, Origin),
+    ) -> Result<usize, IpcError> {
+        self.drain_wakeups()?;
+        let mut provenance = self.provenance.borrow_mut();
+        let provenance = match &mut *provenance {
+            Some(p) if p.rule() == rule => p,
+            other => other.insert(Provenance::new(rule)),
+        };
+        let mut n = 0;
+        while let Some((value, origin)) = self.take_with_origin()? {
+            let trusted = provenance.judge(origin, |rule| self.look_up(origin, rule));
+            f(
+                value,
+                Origin {
+                    publisher: origin.value(),
+                    trusted,
+                },
+            );
+            n += 1;
+        }
+        Ok(n)
+    }
+
+    /// Whether `rule` admits `publisher`; `None` if the service no longer lists it.
+    fn look_up(&self, publisher: UniquePublisherId, rule: &PublisherRule) -> Option<bool> {
+        let mut verdict = None;
+        self.service.dynamic_config().list_publishers(|details| {
+            if details.publisher_id != publisher {
+                return CallbackProgression::Continue;
+            }
+            let pid = details.node_id.pid::<Svc>().map(|p| p.value()).ok();
+            verdict =
+                Some(pid.is_some_and(|pid| rule.admits(details.publisher_name.as_bytes(), pid)));
+            CallbackProgression::Stop
+        });
+        verdict
     }
 
     /// What to call in the WaitSet callback: drains the wake-ups first, then hands every queued

@@ -4,4 +4,5 @@
 
 pub mod alloc_counter;
 pub mod logging;
+pub mod procfs;
 pub mod realtime;

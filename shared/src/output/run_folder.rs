@@ -617,6 +617,7 @@ mod tests {
             timing: None,
             samples: None,
             live: None,
+            rejected: None,
             faults: Vec::new(),
             gain_sets: Vec::new(),
         };

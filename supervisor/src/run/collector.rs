@@ -8,12 +8,14 @@ use super::recording::Recording;
 use super::scheduling::GainScheduling;
 use crate::recorder::{Record, Recorder};
 use controller::{velocity_error, GainSchedule};
+use shared::contract::admission::Rejection;
 use shared::contract::faults::FaultMonitor;
 use shared::contract::gains::RefusedGainSet;
-use shared::contract::report::{LoopAllocations, RealtimeGranted, Timing};
+use shared::contract::report::{LoopAllocations, RealtimeGranted, Rejected, Timing};
 use shared::contract::wire::{
     Event, EventSample, GainSample, LoopReport, StateSample, TorqueSample,
 };
+use shared::ipc::Role;
 use shared::ResolvedRun;
 use std::time::Instant;
 
@@ -33,6 +35,8 @@ pub struct ChildReports {
     pub controller_stopped: Option<LoopReport>,
     /// The plant's Singular or Diverged event.
     pub end_event: Option<EventSample>,
+    /// The samples each refused, by reason (their SamplesRejected events carry running counts).
+    pub rejected: Rejected,
 }
 
 impl ChildReports {
@@ -42,6 +46,16 @@ impl ChildReports {
             LoopReport::Plant { .. } => self.plant_stopped = Some(report),
             LoopReport::Controller { .. } => self.controller_stopped = Some(report),
         }
+    }
+
+    /// Files a running count of refused samples; the highest count of a reason is its tally.
+    pub fn file_rejection(&mut self, role: Role, reason: Rejection, count: u64) {
+        let counts = match role {
+            Role::Plant => &mut self.rejected.plant,
+            Role::Controller => &mut self.rejected.controller,
+            Role::Supervisor => return,
+        };
+        counts.set(reason, counts.get(reason).max(count));
     }
 
     pub fn both_stopped(&self) -> bool {
@@ -122,7 +136,12 @@ impl Collector {
         scheduled
     }
 
+    /// Takes a torque of the run's controller. NaN never reaches a file: a non-finite torque,
+    /// which the plant refuses, is not recorded.
     pub fn on_torque(&mut self, t: TorqueSample) {
+        if !t.tau.iter().all(|tau| tau.is_finite()) {
+            return;
+        }
         self.recording.record(Record::Torque(t));
         let now = Instant::now();
         self.faults.on_torque(now, self.sim_time());
@@ -161,6 +180,14 @@ impl Collector {
             Ok(Event::FailSafeEntered) => {
                 // The plant noticed a hung controller: the hang fault is detected.
                 self.faults.on_failsafe_entered(self.sim_time());
+                note(self);
+            }
+            Ok(Event::SamplesRejected {
+                role,
+                reason,
+                count,
+            }) => {
+                self.children.file_rejection(role, reason, count);
                 note(self);
             }
             Ok(Event::FailSafeExited | Event::Fault { .. } | Event::TorqueTimeout { .. }) => {

@@ -103,6 +103,7 @@ pub fn launch(
             && args.mode == Mode::Lockstep,
         rt: args.rt,
         cpu,
+        supervisor_pid: Some(std::process::id() as i32),
         ..ControllerArgs::for_run(&run_id.to_string(), &scenario_arg)
     };
     let plant_args = PlantArgs {
@@ -111,6 +112,7 @@ pub fn launch(
         failsafe_after: args.failsafe_after,
         rt: args.rt,
         cpu,
+        supervisor_pid: Some(std::process::id() as i32),
         ..PlantArgs::for_run(&run_id.to_string(), &scenario_arg)
     };
     let controller_command = process_command("controller", controller_args.to_args())?;

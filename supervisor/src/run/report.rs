@@ -35,6 +35,7 @@ pub fn write_report(
         timing: Some(collector.timing_report(stack.granted.clone())),
         samples: Some(counts.samples),
         live: counts.live,
+        rejected: Some(collector.children.rejected),
         faults: collector.faults.records(),
         gain_sets: collector.scheduling.gain_sets().to_vec(),
     };
@@ -187,6 +188,21 @@ fn print_timing(report: &Report) {
             "samples: published {}, recorded {}, dropped {}",
             s.published, s.recorded, s.dropped
         );
+    }
+    if let Some(r) = &report.rejected {
+        for (who, counts) in [
+            ("plant (torque)", &r.plant),
+            ("controller (gains)", &r.controller),
+        ] {
+            if counts.total() > 0 {
+                let by_reason: Vec<String> = shared::contract::admission::Rejection::ALL
+                    .iter()
+                    .filter(|reason| counts.get(**reason) > 0)
+                    .map(|reason| format!("{} {}", reason.as_str(), counts.get(*reason)))
+                    .collect();
+                println!("rejected by the {who}: {}", by_reason.join(", "));
+            }
+        }
     }
     if let Some(l) = &report.live {
         println!(

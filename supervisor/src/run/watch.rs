@@ -11,7 +11,7 @@ use controller::GainSchedule;
 use nix::sys::signal::Signal;
 use shared::contract::faults::Fault;
 use shared::contract::wire::{Event, EventSample};
-use shared::ipc::{self, CallbackProgression, SupervisorPorts, Turn};
+use shared::ipc::{self, CallbackProgression, PublisherRule, SupervisorPorts, Turn};
 use shared::ResolvedRun;
 use std::time::{Duration, Instant};
 
@@ -277,9 +277,25 @@ pub fn drain(ports: &SupervisorPorts, c: &mut Collector) -> anyhow::Result<()> {
     if let Some(e) = failure {
         return Err(e.into());
     }
-    ports.torque.drain(|t| c.on_torque(t))?;
+    // Only what the run's controller sent is the run's torque, and only what the supervisor
+    // and `supervisor gains` sent its gain sets: a stranger's samples (the plant and the
+    // controller refuse and count them) are no part of the record.
+    let own = Some(std::process::id() as i32);
+    ports
+        .torque
+        .drain_judged(PublisherRule::controller(own), |t, origin| {
+            if origin.trusted {
+                c.on_torque(t)
+            }
+        })?;
     ports.events_in.drain(|e| c.on_event(e))?;
-    ports.gains_in.drain(|g| c.on_gains(g))?;
+    ports
+        .gains_in
+        .drain_judged(PublisherRule::supervisor(own), |g, origin| {
+            if origin.trusted {
+                c.on_gains(g)
+            }
+        })?;
     send_announcements(ports, c)
 }
 

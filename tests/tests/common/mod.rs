@@ -129,8 +129,17 @@ pub fn out_dir(name: &str) -> (tempfile::TempDir, PathBuf) {
 /// Starts `supervisor run --fixed --scenario slalom --duration <duration> --no-plots` into a
 /// fresh folder and waits until the stack is up (its run.json exists).
 pub fn start_stack(name: &str, duration: &str) -> (tempfile::TempDir, PathBuf, Child) {
+    start_stack_with(name, duration, &[])
+}
+
+/// [`start_stack`] with `extra` flags for `supervisor run`.
+pub fn start_stack_with(
+    name: &str,
+    duration: &str,
+    extra: &[&str],
+) -> (tempfile::TempDir, PathBuf, Child) {
     let (tmp, dir) = out_dir(name);
-    let child = spawn("supervisor", &fixed_slalom_run(duration, &dir, &[]));
+    let child = spawn("supervisor", &fixed_slalom_run(duration, &dir, extra));
     wait_for_file(&dir.join("run.json"), Duration::from_secs(20));
     (tmp, dir, child)
 }

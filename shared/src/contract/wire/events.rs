@@ -22,8 +22,10 @@
 //! | `Fault` | supervisor | at_s, 0, 0, 0 |
 //! | `FaultDetected` | supervisor | at_s, detected_after_ms, 0, 0 |
 //! | `FaultRecovered` | supervisor | at_s, detected_after_ms, recovered_after_ms, 0 |
+//! | `SamplesRejected` | the role that refused | reason ([`Rejection`] code), count so far, 0, 0 |
 
 use super::{Role, UnknownDiscriminant};
+use crate::contract::admission::Rejection;
 use crate::contract::gains::{GainField, GainRefusal, GainSet, RefusalReason};
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -63,11 +65,14 @@ pub enum EventKind {
     FaultDetected = 61,
     /// The stack recovered from a fault.
     FaultRecovered = 62,
+    /// A process refused (or clamped) input samples: the first of a reason, then at most one a
+    /// second, and the tally when its loop stops.
+    SamplesRejected = 70,
 }
 
 impl EventKind {
     /// Every kind, in discriminant order.
-    pub const ALL: [EventKind; 15] = [
+    pub const ALL: [EventKind; 16] = [
         EventKind::PlantReady,
         EventKind::ControllerReady,
         EventKind::SupervisorReady,
@@ -83,6 +88,7 @@ impl EventKind {
         EventKind::Fault,
         EventKind::FaultDetected,
         EventKind::FaultRecovered,
+        EventKind::SamplesRejected,
     ];
 }
 
@@ -182,6 +188,12 @@ pub enum Event {
         detected_after_ms: f64,
         recovered_after_ms: f64,
     },
+    /// `role` has refused (or clamped) `count` input samples for `reason` so far.
+    SamplesRejected {
+        role: Role,
+        reason: Rejection,
+        count: u64,
+    },
 }
 
 /// An event's kind-specific numbers as the wire carries them, for serialisers of the raw
@@ -215,6 +227,7 @@ impl Event {
             Event::Fault { .. } => EventKind::Fault,
             Event::FaultDetected { .. } => EventKind::FaultDetected,
             Event::FaultRecovered { .. } => EventKind::FaultRecovered,
+            Event::SamplesRejected { .. } => EventKind::SamplesRejected,
         }
     }
 
@@ -300,6 +313,11 @@ impl Event {
                 role(Role::Supervisor),
                 [at_s, detected_after_ms, recovered_after_ms, 0.0],
             ),
+            Event::SamplesRejected {
+                role: r,
+                reason,
+                count,
+            } => (role(r), [reason as u32 as f64, count as f64, 0.0, 0.0]),
         };
         RawEvent {
             kind: self.kind() as u32,
@@ -378,6 +396,11 @@ impl Event {
                 at_s: v[0],
                 detected_after_ms: v[1],
                 recovered_after_ms: v[2],
+            },
+            EventKind::SamplesRejected => Event::SamplesRejected {
+                role: role()?,
+                reason: Rejection::try_from(v[0] as u32)?,
+                count: v[1] as u64,
             },
         })
     }
@@ -646,6 +669,11 @@ mod tests {
                 detected_after_ms: 12.5,
                 recovered_after_ms: 40.25,
             },
+            Event::SamplesRejected {
+                role: Role::Plant,
+                reason: Rejection::RepeatedSeq,
+                count: 1987,
+            },
         ];
         for (field, value, reason) in [
             (GainField::K1, -1.0, RefusalReason::NotPositive),
@@ -778,6 +806,14 @@ mod tests {
                 recovered_after_ms: 3.0
             }),
             (62, 2, [1.0, 2.0, 3.0, 0.0])
+        );
+        assert_eq!(
+            raw(Event::SamplesRejected {
+                role: Role::Controller,
+                reason: Rejection::Foreign,
+                count: 12
+            }),
+            (70, 1, [0.0, 12.0, 0.0, 0.0])
         );
         // The id keeps the low 32 bits it always had on the wire.
         let far = Event::GainSetApplied {
