@@ -49,7 +49,7 @@ mod tests {
 
     /// What the child parses from the argv the supervisor builds.
     fn as_child(role: &str, args: Vec<String>) -> Command {
-        let (_, argv) = process_command(role, args).unwrap();
+        let argv = process_command(role, args).unwrap().args;
         let argv = std::iter::once("supervisor".to_string()).chain(argv);
         Cli::try_parse_from(argv).unwrap().command
     }

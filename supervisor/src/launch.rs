@@ -8,15 +8,54 @@ use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
+/// How a child process is started: the program, its arguments and the environment it gets
+/// besides the supervisor's own. Our processes and a user's controller (`--controller-cmd`)
+/// are both started, and restarted, from one of these.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ProcessCommand {
+    pub program: PathBuf,
+    pub args: Vec<String>,
+    /// The argv[0] it sees: the role for our processes (so `ps` shows it), the program as
+    /// given for a user's (an interpreter finds its installation through argv[0]).
+    pub arg0: Option<String>,
+    pub env: Vec<(&'static str, String)>,
+}
+
+impl ProcessCommand {
+    /// A user's program and its arguments, as `--controller-cmd` split them.
+    pub fn foreign(argv: &[String]) -> anyhow::Result<Self> {
+        let (program, args) = argv
+            .split_first()
+            .context("a controller command needs a program")?;
+        Ok(Self {
+            program: PathBuf::from(program),
+            args: args.to_vec(),
+            arg0: None,
+            env: Vec::new(),
+        })
+    }
+
+    /// The same command with these variables in its environment.
+    pub fn with_env(mut self, env: Vec<(&'static str, String)>) -> Self {
+        self.env = env;
+        self
+    }
+}
+
 /// The command that runs one of the stack's processes with `args`: the running supervisor
 /// itself with the hidden subcommand `role`, so `cargo run -p supervisor` needs nothing else
 /// built and the three processes always come from the same build.
-pub fn process_command(role: &str, args: Vec<String>) -> anyhow::Result<(PathBuf, Vec<String>)> {
+pub fn process_command(role: &str, args: Vec<String>) -> anyhow::Result<ProcessCommand> {
     let exe = std::env::current_exe().context("cannot locate the supervisor's own executable")?;
     let mut argv = Vec::with_capacity(args.len() + 1);
     argv.push(role.to_string());
     argv.extend(args);
-    Ok((exe, argv))
+    Ok(ProcessCommand {
+        program: exe,
+        args: argv,
+        arg0: Some(role.to_string()),
+        env: Vec::new(),
+    })
 }
 
 /// The binary `name` next to the running supervisor (cargo puts all of a workspace's binaries
@@ -49,22 +88,28 @@ pub struct ChildProcess {
 }
 
 impl ChildProcess {
-    /// Starts `program` with `args`; the child receives SIGTERM when the supervisor dies.
-    pub fn spawn(name: &'static str, program: &PathBuf, args: &[String]) -> anyhow::Result<Self> {
-        let mut command = Command::new(program);
-        command.args(args).stdin(Stdio::null());
-        // The children's processes show their role in `ps`.
-        command.arg0(name);
+    /// Starts `command` directly (no shell: the child is the process the supervisor watches
+    /// and signals); the child receives SIGTERM when the supervisor dies.
+    pub fn spawn(name: &'static str, command: &ProcessCommand) -> anyhow::Result<Self> {
+        let program = &command.program;
+        let mut process = Command::new(program);
+        process
+            .args(&command.args)
+            .envs(command.env.iter().map(|(k, v)| (k, v)))
+            .stdin(Stdio::null());
+        if let Some(arg0) = &command.arg0 {
+            process.arg0(arg0);
+        }
         // SAFETY: the closure runs in the forked child before exec, where only async-signal-safe
         // calls are sound: it makes one prctl(PR_SET_PDEATHSIG) system call and neither
         // allocates nor takes a lock.
         unsafe {
-            command.pre_exec(|| {
+            process.pre_exec(|| {
                 shared::os::realtime::die_with_parent(Signal::SIGTERM);
                 Ok(())
             });
         }
-        let child = command
+        let child = process
             .spawn()
             .with_context(|| format!("cannot start {name} ({})", program.display()))?;
         Ok(Self {

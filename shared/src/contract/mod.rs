@@ -10,6 +10,7 @@
 
 pub mod config;
 pub mod control;
+pub mod controller_env;
 pub mod faults;
 pub mod gains;
 pub mod inputs;

@@ -147,3 +147,96 @@ pub fn gains_from_flags(
         (None, None) => None,
     })
 }
+
+/// `--controller-cmd`: a program of the user's in our controller's place (docs/WIRE.md).
+#[derive(Debug, Clone, Default, Args)]
+pub struct ControllerCommandArgs {
+    /// Run this program as the controller instead of ours: "PROGRAM ARGS...", split as a
+    /// shell would (quotes, backslashes) but run directly, without a shell. It gets the run in
+    /// its environment (CLMR_RUN_ID, CLMR_IOX2_PREFIX, CLMR_SERVICE_*, ...; docs/WIRE.md) and
+    /// is watched, restarted and faulted as ours is. A wrapper script must `exec` the real
+    /// controller, not fork it: the plant takes torque only from the process started here.
+    #[arg(long, value_name = "PROGRAM ARGS...")]
+    pub controller_cmd: Option<String>,
+}
+
+impl ControllerCommandArgs {
+    /// The program and its arguments, `None` for our own controller. An empty or unparsable
+    /// value, or a program that does not exist, is bad input naming the flag.
+    pub fn argv(&self) -> Result<Option<Vec<String>>, ConfigError> {
+        let Some(text) = self.controller_cmd.as_deref() else {
+            return Ok(None);
+        };
+        let refuse = |reason: String| ConfigError::new(COMMAND_LINE, "--controller-cmd", reason);
+        let argv = shlex::split(text).ok_or_else(|| {
+            refuse(format!(
+                "{text:?} cannot be split as a shell would (an unclosed quote or a trailing backslash)"
+            ))
+        })?;
+        let Some(program) = argv.first() else {
+            return Err(refuse(
+                "is empty: give the program to run and its arguments, e.g. \"python3 my_controller.py\""
+                    .to_string(),
+            ));
+        };
+        if find_program(program).is_none() {
+            return Err(refuse(format!(
+                "{program:?} is not an executable file{}",
+                if program.contains('/') {
+                    ""
+                } else {
+                    " on PATH"
+                }
+            )));
+        }
+        Ok(Some(argv))
+    }
+}
+
+/// Where `program` is, as execvp finds it: a path if it has a `/`, else the first executable
+/// of that name on PATH.
+pub fn find_program(program: &str) -> Option<PathBuf> {
+    use std::os::unix::fs::PermissionsExt;
+    let executable = |p: &Path| {
+        p.metadata()
+            .is_ok_and(|m| m.is_file() && m.permissions().mode() & 0o111 != 0)
+    };
+    if program.contains('/') {
+        let path = PathBuf::from(program);
+        return executable(&path).then_some(path);
+    }
+    std::env::var_os("PATH").and_then(|paths| {
+        std::env::split_paths(&paths)
+            .map(|dir| dir.join(program))
+            .find(|p| executable(p))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn argv(text: &str) -> Result<Option<Vec<String>>, ConfigError> {
+        ControllerCommandArgs {
+            controller_cmd: Some(text.to_string()),
+        }
+        .argv()
+    }
+
+    #[test]
+    fn a_controller_command_is_split_as_a_shell_would() {
+        assert_eq!(ControllerCommandArgs::default().argv(), Ok(None));
+        assert_eq!(
+            argv("sh -c 'exec true' \"a b\" c\\ d").unwrap().unwrap(),
+            ["sh", "-c", "exec true", "a b", "c d"]
+        );
+    }
+
+    #[test]
+    fn an_empty_unparsable_or_missing_controller_command_names_the_flag() {
+        for bad in ["", "   ", "sh 'unclosed", "sh trailing\\", "/no/such/program x", "no-such-program-clmr"] {
+            let err = argv(bad).unwrap_err();
+            assert_eq!(err.field, "--controller-cmd", "{bad:?}: {err}");
+        }
+    }
+}

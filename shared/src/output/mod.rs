@@ -13,6 +13,6 @@ pub mod plots;
 pub mod run_folder;
 pub mod summary;
 
-pub use args::{gains_from_flags, RunArgs, SchedulerArgs};
+pub use args::{gains_from_flags, ControllerCommandArgs, RunArgs, SchedulerArgs};
 pub use folder::{run_directory, write_run, OutputOptions, RunFiles};
 pub use summary::{optional_seconds, print_faults, print_summary};

@@ -1,13 +1,14 @@
 //! Step 1: the run folder, the recorder, the children and the start-up handshake.
 
 use super::{RunInfo, SupervisorRunArgs};
-use crate::launch::{process_command, ChildProcess};
+use crate::launch::{process_command, ChildProcess, ProcessCommand};
 use crate::live::{LiveFeed, LiveServer};
 use crate::recorder::{Recorder, RecorderOptions};
 use anyhow::Context;
 use controller::process::ControllerArgs;
 use controller::GainSchedule;
 use plant::process::{Mode, PlantArgs};
+use shared::contract::controller_env::ControllerEnvironment;
 use shared::contract::report::RealtimeGranted;
 use shared::ipc::{self, Role, RunId, StackNode, SupervisorPorts};
 use shared::output::run_directory;
@@ -34,8 +35,8 @@ pub struct Stack {
 pub struct Children {
     pub plant: ChildProcess,
     pub controller: ChildProcess,
-    /// The program and argv that start the controller (again, after a crash).
-    pub controller_command: (PathBuf, Vec<String>),
+    /// What starts the controller (again, after a crash): ours, or `--controller-cmd`'s.
+    pub controller_command: ProcessCommand,
     /// What run.json says; rewritten with a restarted controller's pid.
     pub info: RunInfo,
     pub info_path: PathBuf,
@@ -46,7 +47,9 @@ pub fn launch(
     resolved: &ResolvedRun,
     schedule: &GainSchedule,
 ) -> anyhow::Result<Stack> {
-    // Before anything is created: a bad address or a port in use is bad input (exit 2).
+    // Before anything is created: a bad controller command, a bad address or a port in use is
+    // bad input (exit 2).
+    let foreign_controller = args.controller.argv()?;
     let (live, live_feed) = match args.live.resolve()? {
         Some(options) => {
             let (server, feed) = LiveServer::start(&options)?;
@@ -113,11 +116,28 @@ pub fn launch(
         cpu,
         ..PlantArgs::for_run(&run_id.to_string(), &scenario_arg)
     };
-    let controller_command = process_command("controller", controller_args.to_args())?;
-    let (program, plant_argv) = process_command("plant", plant_args.to_args())?;
+    // Ours and a user's controller are told the run alike and started, watched and restarted
+    // by the same code: only the program differs.
+    let environment = ControllerEnvironment {
+        run_id: run_id.clone(),
+        scenario: scenario_arg.clone(),
+        mode: args.mode.name(),
+        dt_s: resolved.scenario.dt_s,
+        law: resolved.law,
+        gains: resolved.gains,
+        await_scheduled_gains: controller_args.await_scheduled_gains,
+        rt: controller_args.rt,
+        rt_priority: controller_args.rt_priority,
+        cpu: controller_args.cpu,
+    };
+    let controller_command = match &foreign_controller {
+        None => process_command("controller", controller_args.to_args())?,
+        Some(argv) => ProcessCommand::foreign(argv)?,
+    }
+    .with_env(environment.vars());
+    let plant_command = process_command("plant", plant_args.to_args())?;
 
-    let mut controller =
-        ChildProcess::spawn("controller", &controller_command.0, &controller_command.1)?;
+    let mut controller = ChildProcess::spawn("controller", &controller_command)?;
     // The controller's ports first: iceoryx2 notifies listeners in the order they connected,
     // so the plant's every state wakes the controller before the supervisor.
     ipc::await_ports(
@@ -135,7 +155,7 @@ pub fn launch(
     })?;
     let ports = SupervisorPorts::open(&node, &run_id)?;
     ports.announce_ready()?;
-    let plant = ChildProcess::spawn("plant", &program, &plant_argv)?;
+    let plant = ChildProcess::spawn("plant", &plant_command)?;
     let info = RunInfo {
         run_id: run_id.to_string(),
         supervisor_pid: std::process::id(),
@@ -144,6 +164,7 @@ pub fn launch(
         scenario: resolved.scenario.name.clone(),
         mode: args.mode.name().to_string(),
         law: resolved.law.name().to_string(),
+        controller_cmd: args.controller.controller_cmd.clone(),
     };
     info.write(&dir.join("run.json"))?;
     eprintln!(
@@ -188,6 +209,13 @@ fn start_recorder(
         ("gain_source".to_string(), resolved.gain_source.clone()),
         ("mode".to_string(), args.mode.name().to_string()),
         ("scheduler".to_string(), schedule.name().to_string()),
+        (
+            "controller".to_string(),
+            args.controller
+                .controller_cmd
+                .clone()
+                .unwrap_or_else(|| "clmr".to_string()),
+        ),
     ]);
     Ok(Recorder::start(
         &dir.join("run.mcap"),

@@ -27,7 +27,7 @@ use anyhow::Context;
 use clap::Args;
 use controller::GainSchedule;
 use plant::process::Mode;
-use shared::output::{RunArgs, SchedulerArgs};
+use shared::output::{ControllerCommandArgs, RunArgs, SchedulerArgs};
 use shared::SchedulerKind;
 use std::path::{Path, PathBuf};
 
@@ -72,6 +72,8 @@ pub struct SupervisorRunArgs {
     pub restart_backoff_ms: u64,
     #[command(flatten)]
     pub live: crate::live::LiveArgs,
+    #[command(flatten)]
+    pub controller: ControllerCommandArgs,
 }
 
 /// What `run.json` in the run folder says, so `supervisor gains --run DIR` finds the stack.
@@ -84,6 +86,9 @@ pub struct RunInfo {
     pub scenario: String,
     pub mode: String,
     pub law: String,
+    /// `--controller-cmd`, when a user's controller runs in ours' place.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub controller_cmd: Option<String>,
 }
 
 impl RunInfo {

@@ -230,8 +230,7 @@ fn watch_controller(
         if Instant::now() >= at {
             watch.pending_restart = None;
             watch.restarts += 1;
-            let (program, argv) = &children.controller_command;
-            children.controller = ChildProcess::spawn("controller", program, argv)?;
+            children.controller = ChildProcess::spawn("controller", &children.controller_command)?;
             // Logged when it comes back on /events, like every fault event.
             let text = format!("controller restarted (pid {})", children.controller.pid());
             let now = collector.sim_time();

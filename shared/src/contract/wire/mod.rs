@@ -15,6 +15,7 @@ use iceoryx2::prelude::ZeroCopySend;
 use nix::time::{clock_gettime, ClockId};
 
 mod events;
+pub mod layout;
 
 pub use events::{Event, EventKind, EventSample, LoopReport, RawEvent, EVENT_TEXT_LEN};
 
