@@ -10,7 +10,18 @@ mod common;
 
 use common::*;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 use std::time::Duration;
+
+/// One test at a time: the realtime ones compare the Python controller with ours in the same
+/// test, which another test's runs on the two cores would skew for one and not the other.
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
+}
 
 fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -39,11 +50,7 @@ fn script() -> PathBuf {
 
 /// `--controller-cmd` for the Python example (paths quoted, as a shell would need them).
 fn controller_cmd() -> String {
-    format!(
-        "'{}' '{}'",
-        python().display(),
-        script().display()
-    )
+    format!("'{}' '{}'", python().display(), script().display())
 }
 
 /// `tuner sim` with `tuner_args`, and `supervisor run --mode lockstep` with the Python
@@ -58,7 +65,12 @@ fn offline_and_python_lockstep(
     let (tmp2, stack) = out_dir(&format!("{name}-python"));
     let out = run(
         "tuner",
-        &[&["sim", "--out", offline.to_str().unwrap()], tuner_args, common].concat(),
+        &[
+            &["sim", "--out", offline.to_str().unwrap()],
+            tuner_args,
+            common,
+        ]
+        .concat(),
     );
     assert!(out.status.success(), "{}", text(&out));
     let cmd = controller_cmd();
@@ -103,6 +115,7 @@ fn assert_traces_match(offline: &Path, stack: &Path) -> usize {
 
 #[test]
 fn the_python_mirrors_have_the_layout_of_the_rust_wire_structs() {
+    let _serial = one_at_a_time();
     let out = std::process::Command::new(python())
         .arg(script())
         .arg("--print-layout")
@@ -117,6 +130,7 @@ fn the_python_mirrors_have_the_layout_of_the_rust_wire_structs() {
 
 #[test]
 fn in_lockstep_the_python_controller_gives_the_trace_of_tuner_sim() {
+    let _serial = one_at_a_time();
     let common_args = [
         "--scenario",
         "slalom",
@@ -147,6 +161,7 @@ fn in_lockstep_the_python_controller_gives_the_trace_of_tuner_sim() {
 /// waits for the one computed from the previous state (CLMR_AWAIT_SCHEDULED_GAINS).
 #[test]
 fn in_lockstep_with_the_fuzzy_scheduler_the_python_controller_gives_the_trace_of_tuner_sim() {
+    let _serial = one_at_a_time();
     let common_args = [
         "--scenario",
         "slalom-disturbed",
@@ -171,6 +186,7 @@ fn in_lockstep_with_the_fuzzy_scheduler_the_python_controller_gives_the_trace_of
 /// handover from `supervisor gains` and refuses an invalid one.
 #[test]
 fn in_realtime_the_python_controller_keeps_up_and_takes_gain_handovers() {
+    let _serial = one_at_a_time();
     let cmd = controller_cmd();
     let runs: Vec<_> = [None, Some(cmd.as_str())]
         .into_iter()
@@ -225,7 +241,12 @@ fn in_realtime_the_python_controller_keeps_up_and_takes_gain_handovers() {
         latency["p99"].as_f64().unwrap(),
     );
     assert!(p50 > 0.0 && p50 <= p99, "{latency}");
-    assert!(r["timing"]["controller_compute_us"]["p50"].as_f64().unwrap() > 0.0);
+    assert!(
+        r["timing"]["controller_compute_us"]["p50"]
+            .as_f64()
+            .unwrap()
+            > 0.0
+    );
     let rows = trace(dir).rows().len();
     assert!(
         rows as f64 >= 0.95 * rust_rows as f64,
@@ -238,6 +259,7 @@ fn in_realtime_the_python_controller_keeps_up_and_takes_gain_handovers() {
 
 #[test]
 fn a_killed_python_controller_is_restarted_like_ours() {
+    let _serial = one_at_a_time();
     let tmp = tempfile::tempdir().expect("tempdir");
     let plan = tmp.path().join("faults.toml");
     std::fs::write(&plan, "[[fault]]\nat_s = 1.0\nkind = \"kill-controller\"\n").unwrap();
@@ -267,28 +289,42 @@ fn a_killed_python_controller_is_restarted_like_ours() {
     let faults = r["faults"].as_array().unwrap();
     assert_eq!(faults.len(), 1, "{faults:?}");
     assert_eq!(faults[0]["kind"], "kill-controller");
-    assert!(faults[0]["recovered_after_ms"].as_f64().is_some(), "{}", faults[0]);
+    assert!(
+        faults[0]["recovered_after_ms"].as_f64().is_some(),
+        "{}",
+        faults[0]
+    );
     let events = &mcap_messages(&dir)["/events"];
     let restarted = events
         .iter()
-        .filter(|e| e["text"].as_str().is_some_and(|t| t.contains("controller restarted")))
+        .filter(|e| {
+            e["text"]
+                .as_str()
+                .is_some_and(|t| t.contains("controller restarted"))
+        })
         .count();
     assert_eq!(restarted, 1);
     // The restarted one is the Python program again: its ready event says so.
     let python_ready = events
         .iter()
         .filter(|e| {
-            e["kind"] == "ControllerReady" && e["text"].as_str().is_some_and(|t| t.contains("python"))
+            e["kind"] == "ControllerReady"
+                && e["text"].as_str().is_some_and(|t| t.contains("python"))
         })
         .count();
     assert_eq!(python_ready, 2, "the first and the restarted controller");
     let trace = trace(&dir);
     let t = trace.column("t");
-    assert!(*t.last().unwrap() > 3.9, "control came back: last answered t = {:?}", t.last());
+    assert!(
+        *t.last().unwrap() > 3.9,
+        "control came back: last answered t = {:?}",
+        t.last()
+    );
 }
 
 #[test]
 fn an_empty_or_unparsable_controller_command_exits_2_naming_the_flag() {
+    let _serial = one_at_a_time();
     for bad in ["", "  ", "python3 'unclosed", "/no/such/controller --flag"] {
         let (_tmp, dir) = out_dir("py-bad-cmd");
         let out = run(

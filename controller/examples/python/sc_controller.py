@@ -546,7 +546,7 @@ def request_realtime(env):
         pass
     return (
         f"controller rt: fifo={str(granted['fifo']).lower()} prio={priority} "
-        f"cpu={granted['cpu']} mlockall={str(granted['mlockall']).lower()} (python)"
+        f"cpu={[granted['cpu']] if granted['cpu'] is not None else None} mlockall={str(granted['mlockall']).lower()} (python)"
     )
 
 

@@ -7,8 +7,8 @@
 
 use crate::contract::gains::GainSet;
 use crate::contract::law::LawKind;
-use crate::ipc::{service_name, RunId, Topic};
 use crate::contract::wire::Role;
+use crate::ipc::{service_name, RunId, Topic};
 
 /// The run id: letters, digits and `-` (it scopes every service name and iceoryx2 file).
 pub const RUN_ID: &str = "CLMR_RUN_ID";

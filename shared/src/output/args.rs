@@ -234,7 +234,14 @@ mod tests {
 
     #[test]
     fn an_empty_unparsable_or_missing_controller_command_names_the_flag() {
-        for bad in ["", "   ", "sh 'unclosed", "sh trailing\\", "/no/such/program x", "no-such-program-clmr"] {
+        for bad in [
+            "",
+            "   ",
+            "sh 'unclosed",
+            "sh trailing\\",
+            "/no/such/program x",
+            "no-such-program-clmr",
+        ] {
             let err = argv(bad).unwrap_err();
             assert_eq!(err.field, "--controller-cmd", "{bad:?}: {err}");
         }

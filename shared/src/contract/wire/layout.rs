@@ -78,18 +78,36 @@ pub fn payload_layouts() -> Vec<PayloadLayout> {
             size: size_of::<StateSample>(),
             align: align_of::<StateSample>(),
             fields: vec![
-                field!(StateSample, seq, "u64", 1, "per-publisher count, +1 per sample"),
+                field!(
+                    StateSample,
+                    seq,
+                    "u64",
+                    1,
+                    "per-publisher count, +1 per sample"
+                ),
                 field!(StateSample, step, "u64", 1, "cycle index k (t = k·h)"),
                 field!(StateSample, t_s, "f64", 1, "s"),
                 field!(StateSample, q, "f64", 5, "x m, y m, θ rad, ψ rad, φ rad"),
                 field!(StateSample, v, "f64", 2, "v m/s, ψ̇ rad/s (true)"),
-                field!(StateSample, sensed_v, "f64", 2, "v m/s, ψ̇ rad/s (what the law uses)"),
+                field!(
+                    StateSample,
+                    sensed_v,
+                    "f64",
+                    2,
+                    "v m/s, ψ̇ rad/s (what the law uses)"
+                ),
                 field!(StateSample, d, "f64", 2, "disturbance at t_s, m/s², rad/s²"),
                 field!(StateSample, publish_ns, "u64", 1, "CLOCK_MONOTONIC ns"),
                 field!(StateSample, wake_lateness_ns, "i64", 1, "ns"),
                 field!(StateSample, missed_cycles, "u32", 1, "cumulative count"),
                 field!(StateSample, failsafe, "u32", 1, "1 while the plant brakes"),
-                field!(StateSample, flags, "u32", 1, "bit 0 final, 1 singular, 2 diverged"),
+                field!(
+                    StateSample,
+                    flags,
+                    "u32",
+                    1,
+                    "bit 0 final, 1 singular, 2 diverged"
+                ),
             ],
         },
         PayloadLayout {
@@ -99,15 +117,51 @@ pub fn payload_layouts() -> Vec<PayloadLayout> {
             align: align_of::<TorqueSample>(),
             fields: vec![
                 field!(TorqueSample, seq, "u64", 1, "per-publisher count, from 0"),
-                field!(TorqueSample, state_seq, "u64", 1, "seq of the state answered"),
+                field!(
+                    TorqueSample,
+                    state_seq,
+                    "u64",
+                    1,
+                    "seq of the state answered"
+                ),
                 field!(TorqueSample, tau, "f64", 2, "τ1, τ2 N·m"),
-                field!(TorqueSample, sigma, "f64", 2, "σ1 m, σ2 rad (eq. 19: k∘e + ∫e)"),
+                field!(
+                    TorqueSample,
+                    sigma,
+                    "f64",
+                    2,
+                    "σ1 m, σ2 rad (eq. 19: k∘e + ∫e)"
+                ),
                 field!(TorqueSample, e, "f64", 2, "e_v m/s, e_ψ̇ rad/s (eq. 24)"),
                 field!(TorqueSample, gains, "f64", 4, "k1 s, k2 s, t1 s, t2 s used"),
-                field!(TorqueSample, gain_set_id, "u64", 1, "id of those gains (0: initial)"),
-                field!(TorqueSample, state_publish_ns, "u64", 1, "the state's publish_ns"),
-                field!(TorqueSample, receive_ns, "u64", 1, "CLOCK_MONOTONIC ns, state taken"),
-                field!(TorqueSample, publish_ns, "u64", 1, "CLOCK_MONOTONIC ns, just before send"),
+                field!(
+                    TorqueSample,
+                    gain_set_id,
+                    "u64",
+                    1,
+                    "id of those gains (0: initial)"
+                ),
+                field!(
+                    TorqueSample,
+                    state_publish_ns,
+                    "u64",
+                    1,
+                    "the state's publish_ns"
+                ),
+                field!(
+                    TorqueSample,
+                    receive_ns,
+                    "u64",
+                    1,
+                    "CLOCK_MONOTONIC ns, state taken"
+                ),
+                field!(
+                    TorqueSample,
+                    publish_ns,
+                    "u64",
+                    1,
+                    "CLOCK_MONOTONIC ns, just before send"
+                ),
                 field!(TorqueSample, compute_ns, "u64", 1, "ns in the law"),
             ],
         },
@@ -117,12 +171,24 @@ pub fn payload_layouts() -> Vec<PayloadLayout> {
             size: size_of::<GainSample>(),
             align: align_of::<GainSample>(),
             fields: vec![
-                field!(GainSample, id, "u64", 1, "gain-set id = per-publisher count, from 1"),
+                field!(
+                    GainSample,
+                    id,
+                    "u64",
+                    1,
+                    "gain-set id = per-publisher count, from 1"
+                ),
                 field!(GainSample, gains, "f64", 4, "k1, k2, t1, t2 (s)"),
                 field!(GainSample, bumpless, "u32", 1, "1: keep σ continuous"),
                 field!(GainSample, source, "u32", 1, "0 file/CLI, 1 fuzzy, 2 GWO"),
                 field!(GainSample, publish_ns, "u64", 1, "CLOCK_MONOTONIC ns"),
-                field!(GainSample, state_seq, "u64", 1, "state it was computed from, or 2⁶⁴−1"),
+                field!(
+                    GainSample,
+                    state_seq,
+                    "u64",
+                    1,
+                    "state it was computed from, or 2⁶⁴−1"
+                ),
             ],
         },
         PayloadLayout {
@@ -134,7 +200,13 @@ pub fn payload_layouts() -> Vec<PayloadLayout> {
                 field!(EventSample, seq, "u64", 1, "per-publisher count, from 0"),
                 field!(EventSample, kind, "u32", 1, "EventKind"),
                 field!(EventSample, code, "i32", 1, "per kind"),
-                field!(EventSample, t_s, "f64", 1, "s (simulated), 0 before the run"),
+                field!(
+                    EventSample,
+                    t_s,
+                    "f64",
+                    1,
+                    "s (simulated), 0 before the run"
+                ),
                 field!(EventSample, publish_ns, "u64", 1, "CLOCK_MONOTONIC ns"),
                 field!(EventSample, values, "f64", 4, "per kind"),
                 field!(EventSample, text, "u8", EVENT_TEXT_LEN, "UTF-8, NUL-padded"),
@@ -190,10 +262,19 @@ mod tests {
         for p in payload_layouts() {
             let mut end = 0;
             for f in &p.fields {
-                assert_eq!(f.offset, end, "{}::{} is not right after its predecessor", p.rust, f.name);
+                assert_eq!(
+                    f.offset, end,
+                    "{}::{} is not right after its predecessor",
+                    p.rust, f.name
+                );
                 end = f.offset + f.size();
             }
-            assert!(end <= p.size && p.size - end < p.align, "{}: {end} of {}", p.rust, p.size);
+            assert!(
+                end <= p.size && p.size - end < p.align,
+                "{}: {end} of {}",
+                p.rust,
+                p.size
+            );
             assert_eq!(p.align, 8, "{}", p.rust);
         }
     }
