@@ -304,15 +304,19 @@ fn a_killed_python_controller_is_restarted_like_ours() {
         })
         .count();
     assert_eq!(restarted, 1);
-    // The restarted one is the Python program again: its ready event says so.
-    let python_ready = events
+    // The restarted one is the Python program again: the last controller's Stopped (the
+    // killed one sent none) says so. (A ready event sent before the supervisor subscribed
+    // reaches it only with the sender's next sample, which a killed controller never sends.)
+    let python_stopped = events
         .iter()
         .filter(|e| {
-            e["kind"] == "ControllerReady"
-                && e["text"].as_str().is_some_and(|t| t.contains("python"))
+            e["kind"] == "Stopped"
+                && e["text"]
+                    .as_str()
+                    .is_some_and(|t| t.contains("controller stopped (python)"))
         })
         .count();
-    assert_eq!(python_ready, 2, "the first and the restarted controller");
+    assert_eq!(python_stopped, 1, "{events:?}");
     let trace = trace(&dir);
     let t = trace.column("t");
     assert!(
