@@ -22,6 +22,11 @@ if [ -z "$python" ]; then
   echo "python-venv.sh: no python3 found (set PYTHON=...)" >&2
   exit 1
 fi
+# The example reads the scenario with tomllib (Python 3.11).
+if ! "$python" -c 'import sys; sys.exit(sys.version_info < (3, 11))'; then
+  echo "python-venv.sh: $python is $("$python" --version 2>&1); the example needs Python 3.11 or newer (set PYTHON=...)" >&2
+  exit 1
+fi
 
 if [ -x "$venv/bin/python" ] && [ -f "$stamp" ] && cmp -s "$stamp" "$requirements" \
   && "$venv/bin/python" -c "import iceoryx2" 2>/dev/null; then
