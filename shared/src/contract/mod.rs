@@ -11,6 +11,7 @@
 pub mod admission;
 pub mod config;
 pub mod control;
+pub mod controller_env;
 pub mod faults;
 pub mod gains;
 pub mod inputs;
