@@ -3,7 +3,8 @@
 //!
 //! It blocks on the state service's listener itself rather than on a WaitSet: in iceoryx2 0.10
 //! `WaitSet::wait_and_process_once_with_timeout` allocates a `Vec` on every wake-up
-//! (iceoryx2 src/waitset.rs), and this loop must allocate nothing after start-up. It is the same
+//! (iceoryx2 src/waitset.rs), and this loop must call the system allocator not once after
+//! start-up (what iceoryx2 allocates per sample comes from the block pool the loop arms). It is the same
 //! wake-up (one event service, one file descriptor), without the multiplexing it does not need.
 
 use crate::{Controller, LawKind};
@@ -15,6 +16,7 @@ use shared::contract::wire::{
     Event, EventSample, GainSample, LoopReport, StateSample, TorqueSample,
 };
 use shared::ipc::{self, ControllerPorts, Role, RunId, StackNode};
+use shared::os::loop_memory::{log_pool_use, LoopMeasurement};
 use shared::os::realtime::{monotonic_ns, request_realtime};
 use shared::{ConfigError, GainSet, Scenario};
 use std::time::Duration;
@@ -129,24 +131,30 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<i32> {
         await_scheduled: args.await_scheduled_gains,
         reported_non_finite: false,
         deferred: None,
+        measurement: LoopMeasurement::default(),
     };
-    let sent = |lp: &ControllerLoop| lp.ports.torque.next_seq() + lp.ports.events.next_seq();
-    let before = shared::os::alloc_counter::allocations();
-    let sent_before = sent(&lp);
     let answered = lp.run(&node).context("controller loop")?;
-    let allocations = shared::os::alloc_counter::allocations() - before;
-    let loop_sent = sent(&lp) - sent_before;
+    let (memory, loop_sent) = lp.measurement.finish(lp.samples_sent());
     let report = LoopReport::Controller {
-        allocations,
+        allocations: memory.system_allocations,
         samples_sent: loop_sent,
         states_answered: answered,
     };
+    lp.ports.events.send(EventSample::with_args(
+        Event::LoopMemory {
+            role: Role::Controller,
+            memory,
+        },
+        0.0,
+        format_args!("{memory}"),
+    ))?;
     lp.ports.events.send(EventSample::new(
         Event::Stopped { report },
         0.0,
         "controller stopped",
     ))?;
-    tracing::info!("controller: answered {answered} states, {allocations} allocations in the loop");
+    tracing::info!("controller: answered {answered} states; loop: {memory}");
+    log_pool_use("controller");
     Ok(0)
 }
 
@@ -182,9 +190,15 @@ struct ControllerLoop {
     reported_non_finite: bool,
     /// A gain set computed from the state being answered: it applies from the next cycle.
     deferred: Option<GainSample>,
+    /// What the loop asks of the memory system, from the end of its first cycle.
+    measurement: LoopMeasurement,
 }
 
 impl ControllerLoop {
+    fn samples_sent(&self) -> u64 {
+        self.ports.torque.next_seq() + self.ports.events.next_seq()
+    }
+
     fn run(&mut self, node: &StackNode) -> anyhow::Result<u64> {
         let mut answered = 0u64;
         let mut last_state_seq = None;
@@ -209,6 +223,8 @@ impl ControllerLoop {
             last_state_seq = Some(state.seq);
             self.answer(&state, receive_ns)?;
             answered += 1;
+            let sent = self.samples_sent();
+            self.measurement.cycle_done(sent)?;
         }
     }
 

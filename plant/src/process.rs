@@ -7,14 +7,17 @@
 //! When torque stops arriving while the plant runs on time, it brakes on its own (fail-safe)
 //! within `failsafe_after` cycles, and resumes normal control as soon as fresh torque arrives.
 //!
-//! After start-up the loop allocates nothing: events are formatted into fixed buffers and no
-//! log line is written per cycle (the Stopped event carries the allocation count to prove it).
+//! After start-up the loop calls the system allocator not once: events are formatted into fixed
+//! buffers, no log line is written per cycle, and what iceoryx2 0.10 allocates per sample comes
+//! from the block pool the loop arms (the LoopMemory event before Stopped carries the counts and
+//! the loop's page faults to prove it).
 
 use crate::{FailSafe, FailSafeChange, Plant, PlantStop};
 use anyhow::Context;
 use clap::{Parser, ValueEnum};
 use shared::contract::wire::{Event, EventSample, LoopReport, StateSample, TorqueSample};
 use shared::ipc::{self, PlantPorts, Role, RunId};
+use shared::os::loop_memory::{log_pool_use, LoopMeasurement};
 use shared::os::realtime::{monotonic_ns, request_realtime, set_timer_slack_1ns, sleep_until};
 use shared::Scenario;
 use std::time::Duration;
@@ -167,11 +170,9 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<i32> {
     }
 
     let mut lp = PlantLoop::new(&scenario, args, ports);
-    let allocations_before = shared::os::alloc_counter::allocations();
-    let sent_before = lp.samples_sent();
     let end = lp.run(&node)?;
-    let loop_allocations = shared::os::alloc_counter::allocations() - allocations_before;
-    let loop_sent = lp.samples_sent() - sent_before;
+    let (memory, loop_sent) = lp.measurement.finish(lp.samples_sent());
+    let loop_allocations = memory.system_allocations;
 
     let report = LoopReport::Plant {
         allocations: loop_allocations,
@@ -185,11 +186,17 @@ pub fn run(args: &PlantArgs) -> anyhow::Result<i32> {
     }
     let lateness = lp.lateness_ns;
     lp.publish(StateSample::FLAG_FINAL | ending.flags, lateness)?;
+    lp.ports.events.send(EventSample::with_args(
+        Event::LoopMemory {
+            role: Role::Plant,
+            memory,
+        },
+        lp.plant.time(),
+        format_args!("{memory}"),
+    ))?;
     lp.ports.events.send(ending.stopped)?;
-    tracing::info!(
-        "plant: {}; {loop_allocations} allocations in the loop",
-        ending.message
-    );
+    tracing::info!("plant: {}; loop: {memory}", ending.message);
+    log_pool_use("plant");
     Ok(ending.exit_code)
 }
 
@@ -264,6 +271,8 @@ struct PlantLoop {
     failsafe_cycles: u64,
     missed: u64,
     lateness_ns: i64,
+    /// What the loop asks of the memory system, from the end of its first cycle.
+    measurement: LoopMeasurement,
 }
 
 impl PlantLoop {
@@ -281,6 +290,7 @@ impl PlantLoop {
             failsafe_cycles: 0,
             missed: 0,
             lateness_ns: 0,
+            measurement: LoopMeasurement::default(),
         }
     }
 
@@ -381,6 +391,8 @@ impl PlantLoop {
                 return Ok(End::Completed);
             }
             self.publish(0, self.lateness_ns)?;
+            let sent = self.samples_sent();
+            self.measurement.cycle_done(sent)?;
         }
         Ok(End::Completed)
     }

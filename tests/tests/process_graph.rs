@@ -608,9 +608,29 @@ fn a_refusal_reaches_supervisor_gains_whole() {
     assert_eq!(report(&dir)["outcome"]["status"], "completed");
 }
 
-/// Our loops allocate nothing after start-up; iceoryx2 0.10 does: one `Rc` per loaned sample
-/// (sample_mut_uninit.rs) and, on a few percent of receives, a little more inside its own
-/// bookkeeping. Any allocation per cycle in our code would double the ratio.
+/// A run's `timing.loop_allocations`: both loops called the system allocator not once after
+/// start-up, and their pool served what iceoryx2 0.10 allocates per sample (one `Rc` per loaned
+/// sample, sample_mut_uninit.rs, and a little more on some receives).
+fn assert_loops_never_called_the_system_allocator(dir: &std::path::Path, at_least_sent: u64) {
+    let a = &report(dir)["timing"]["loop_allocations"];
+    for who in ["plant", "controller"] {
+        let system = a[who]
+            .as_u64()
+            .unwrap_or_else(|| panic!("{who} reported no count: {a}"));
+        let pool_hits = a[format!("{who}_pool_hits")]
+            .as_u64()
+            .unwrap_or_else(|| panic!("{who} reported no pool hits: {a}"));
+        let sent = a[format!("{who}_samples_sent")].as_u64().unwrap();
+        assert!(sent >= at_least_sent, "{who} sent {sent}");
+        assert_eq!(system, 0, "{who}: system-allocator calls in the loop: {a}");
+        assert!(
+            pool_hits >= sent,
+            "{who}: iceoryx2 allocates at least one Rc per loaned sample, from the pool: {a}"
+        );
+    }
+}
+
+/// The counting-allocator test: a 2 s lockstep run, 0 system-allocator calls in either loop.
 #[test]
 fn loops_allocate_only_what_iceoryx2_allocates_per_sample() {
     let (_tmp, dir) = out_dir("alloc");
@@ -630,22 +650,77 @@ fn loops_allocate_only_what_iceoryx2_allocates_per_sample() {
         ],
     );
     assert!(out.status.success(), "{}", text(&out));
-    let a = &report(&dir)["timing"]["loop_allocations"];
+    assert_loops_never_called_the_system_allocator(&dir, 2000);
+    // The event the counts came from is in the recording, one per loop.
+    let events = &mcap_messages(&dir)["/events"];
+    let loop_memory = events.iter().filter(|e| e["kind"] == "LoopMemory").count();
+    assert_eq!(loop_memory, 2, "{events:?}");
+}
+
+/// The same in realtime with the online fuzzy scheduler: the supervisor hands over a gain set
+/// every cycle, so the controller's gains inlet works on every cycle too.
+#[test]
+fn a_realtime_run_with_the_fuzzy_scheduler_never_calls_the_system_allocator_in_its_loops() {
+    let (_tmp, dir) = out_dir("alloc-fuzzy");
+    let out = run(
+        "supervisor",
+        &[
+            "run",
+            "--fuzzy",
+            "--mode",
+            "realtime",
+            "--scenario",
+            "slalom-disturbed",
+            "--duration",
+            "5",
+            "--no-plots",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    assert_eq!(report(&dir)["scheduler"], "fuzzy");
+    // A stalled VM makes the plant skip periods: it still sends most of its 5000 states.
+    assert_loops_never_called_the_system_allocator(&dir, 2500);
+}
+
+/// With `--rt` (mlockall) both loops take no page fault: what they touch (stack, pool arena,
+/// shared memory) is resident before they start.
+#[test]
+fn with_rt_the_loops_take_no_page_fault() {
+    // SAFETY: geteuid has no preconditions.
+    if unsafe { libc::geteuid() } != 0 {
+        eprintln!("skipped: --rt needs root for SCHED_FIFO and mlockall (CI runs as root)");
+        return;
+    }
+    let (_tmp, dir) = out_dir("rt-faults");
+    let out = run(
+        "supervisor",
+        &[
+            "run",
+            "--rt",
+            "--fixed",
+            "--scenario",
+            "slalom",
+            "--duration",
+            "3",
+            "--no-plots",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    let r = report(&dir);
+    assert_eq!(r["timing"]["realtime"]["mlockall"], true, "{r}");
+    let faults = &r["timing"]["loop_page_faults"];
     for who in ["plant", "controller"] {
-        let allocations = a[who]
-            .as_u64()
-            .unwrap_or_else(|| panic!("{who} reported no count: {a}"));
-        let sent = a[format!("{who}_samples_sent")].as_u64().unwrap();
-        assert!(sent >= 2000, "{who} sent {sent}");
-        assert!(
-            allocations >= sent,
-            "{who}: iceoryx2 allocates at least one Rc per loaned sample"
-        );
-        assert!(
-            (allocations as f64) < 1.3 * sent as f64,
-            "{who}: {allocations} allocations for {sent} samples sent"
+        assert_eq!(
+            (faults[who]["minor"].as_u64(), faults[who]["major"].as_u64()),
+            (Some(0), Some(0)),
+            "{who}: {faults}"
         );
     }
+    assert_loops_never_called_the_system_allocator(&dir, 1500);
 }
 
 #[test]

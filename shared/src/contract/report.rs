@@ -76,20 +76,43 @@ pub struct Timing {
     pub deadline_misses: u64,
     pub failsafe_cycles: u64,
     pub realtime: RealtimeGranted,
-    /// Heap allocations inside the plant's and the controller's loops after start-up (both
-    /// processes count them with a counting global allocator); `None` if not reported.
+    /// System-allocator calls inside the plant's and the controller's loops after start-up (both
+    /// processes count them with a counting global allocator), and the blocks their pool served
+    /// instead; `None` if not reported.
     pub loop_allocations: LoopAllocations,
+    /// Page faults of the plant's and the controller's loop threads (getrusage deltas).
+    #[serde(default)]
+    pub loop_page_faults: LoopPageFaults,
 }
 
-/// Allocations in the loops, beside the samples each loop sent: iceoryx2 0.10's
-/// `Publisher::loan_uninit` allocates one small `Rc` per sample (sample_mut_uninit.rs), so a
-/// loop whose own code allocates nothing shows exactly one allocation per sample sent.
+/// Allocations in the loops, beside the samples each loop sent. `plant` and `controller` are
+/// calls into the system allocator (0 for a bounded-time loop); `*_pool_hits` are the small
+/// blocks the pre-allocated pool served instead: iceoryx2 0.10's `Publisher::loan_uninit`
+/// allocates one small `Rc` per sample (sample_mut_uninit.rs), so about one per sample sent.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct LoopAllocations {
     pub plant: Option<u64>,
+    #[serde(default)]
+    pub plant_pool_hits: Option<u64>,
     pub plant_samples_sent: Option<u64>,
     pub controller: Option<u64>,
+    #[serde(default)]
+    pub controller_pool_hits: Option<u64>,
     pub controller_samples_sent: Option<u64>,
+}
+
+/// Page faults of one loop thread over its loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct PageFaults {
+    pub minor: u64,
+    pub major: u64,
+}
+
+/// Page faults per loop; `None` if the process did not report them.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct LoopPageFaults {
+    pub plant: Option<PageFaults>,
+    pub controller: Option<PageFaults>,
 }
 
 /// `samples` for process runs.

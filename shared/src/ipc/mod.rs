@@ -120,7 +120,12 @@
 //! A process killed with SIGKILL leaves its node, ports and segments behind. [`create_node`] has
 //! iceoryx2 remove dead nodes of the same prefix (`cleanup_dead_nodes_on_creation`), and, because
 //! a new run has a new prefix and would never see them, also sweeps the dead nodes of *other*
-//! `clmr_` prefixes ([`cleanup_stale_runs`]).
+//! `clmr_` prefixes ([`cleanup_stale_runs`]); the segments such a run leaves in /dev/shm go
+//! once none of its nodes is left and they are older than [`STALE_RUN_AGE`] (60 s;
+//! `CLMR_STALE_AGE_S` overrides it). A run that ends cleanly leaves nothing: the supervisor
+//! removes its prefix's management segment ([`remove_run_leftovers`]) after the last node of the
+//! run is gone. Every file of a run is user-only: [`create_node`] narrows the management
+//! segment, which iceoryx2 creates 0666, to 0600.
 //!
 //! # iceoryx2 0.10 gotchas
 //!
@@ -138,7 +143,8 @@
 //! * History reaches a late subscriber only when the *publisher* next updates its connections
 //!   (on send or `update_connections()`), never on the subscriber's side: see [`Outlet::refresh`].
 //! * Each prefix leaves a persistent 16-byte `..._node.0_10_0.global_mgmt` segment in /dev/shm
-//!   even after a clean exit (the node-id counter); [`cleanup_stale_runs`] removes old ones.
+//!   even after a clean exit (the node-id counter), created with global access (0666):
+//!   [`remove_run_leftovers`] removes a finished run's, [`cleanup_stale_runs`] old ones.
 //! * The signal handler is installed lazily on the first termination check, and the flag is
 //!   cleared by every check; [`create_node`] installs it at once so a SIGINT during start-up is
 //!   not fatal. Once installed it also catches SIGTSTP, SIGCONT, SIGQUIT, SIGUSR1 and others:
@@ -167,7 +173,10 @@ pub use services::{
     config, create_node, init_logging, service_name, RunId, StackNode, Svc, Topic, LOG_ENV,
     MAX_RUN_ID_LEN, PREFIX_ROOT, SERVICE_ROOT,
 };
-pub use stale::{cleanup_stale_runs, StaleCleanup};
+pub use stale::{
+    cleanup_stale_runs, remove_run_leftovers, run_files, stale_run_age, StaleCleanup,
+    STALE_AGE_ENV, STALE_RUN_AGE,
+};
 pub use waiting::{request_termination, termination_requested, wait_turn, waitset, Turn};
 
 pub use iceoryx2::prelude::{CallbackProgression, WaitSet, WaitSetAttachmentId};

@@ -7,7 +7,7 @@ use std::time::Duration;
 use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::prelude::*;
 
-use super::stale::cleanup_stale_runs;
+use super::stale::{cleanup_stale_runs, restrict_management_segment};
 use super::waiting::TERMINATION;
 use super::{iox, IpcError, Role};
 
@@ -174,6 +174,7 @@ pub fn create_node(run: &RunId, role: Role) -> Result<Node<Svc>, IpcError> {
     if let Err(NodeWaitFailure::TerminationRequest) = node.wait(Duration::ZERO) {
         TERMINATION.store(true, Ordering::Relaxed);
     }
+    restrict_management_segment(run);
     let _ = cleanup_stale_runs(Some(run));
     Ok(node)
 }

@@ -1,6 +1,8 @@
 //! Cleanup of what killed processes of other runs left behind (module docs, *Stale resources*):
-//! their dead nodes, through iceoryx2, and their orphaned management segments in /dev/shm.
+//! their dead nodes, through iceoryx2, and their orphaned management segments in /dev/shm; and
+//! of what a run that ended cleanly would otherwise leave: its own management segment.
 
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use iceoryx2::prelude::*;
@@ -19,18 +21,45 @@ pub struct StaleCleanup {
     pub segments: u64,
 }
 
+/// How old the last files of a run without nodes must be before another run removes them: a
+/// run that is just starting (its management segment created, its first node not yet listed) is
+/// never touched. [`STALE_AGE_ENV`] overrides it (seconds), e.g. for a test.
+pub const STALE_RUN_AGE: Duration = Duration::from_secs(60);
+
+/// Environment variable that overrides [`STALE_RUN_AGE`], in seconds (`CLMR_STALE_AGE_S=0`).
+pub const STALE_AGE_ENV: &str = "CLMR_STALE_AGE_S";
+
+/// [`STALE_RUN_AGE`], or what [`STALE_AGE_ENV`] says if it is a number of seconds >= 0.
+pub fn stale_run_age() -> Duration {
+    std::env::var(STALE_AGE_ENV)
+        .ok()
+        .and_then(|s| s.trim().parse::<f64>().ok())
+        .and_then(|s| Duration::try_from_secs_f64(s).ok())
+        .unwrap_or(STALE_RUN_AGE)
+}
+
+/// Where POSIX shared memory lives on Linux.
+const SHM_DIR: &str = "/dev/shm";
+
+/// The iceoryx2 directory of node files (under its root, /tmp/iceoryx2 by default).
+fn node_dir() -> PathBuf {
+    let node_dir = Config::default().global.node_dir();
+    PathBuf::from(node_dir.as_string().to_string())
+}
+
 /// Removes what killed processes of *other* runs left behind (their prefix differs, so iceoryx2's
 /// own cleanup at node creation never sees them): dead nodes of every `clmr_` prefix found in
 /// the iceoryx2 node directory, through iceoryx2's `Node::list` / `DeadNodeView`, and then the
-/// persistent `global_mgmt` segment of prefixes that have no node and no other segment left and
-/// are older than a minute (so a run that is just starting is never touched).
+/// segments in /dev/shm (the persistent `global_mgmt` one, and anything else iceoryx2 could not
+/// remove) of prefixes that have no node left and whose every segment is older than
+/// [`stale_run_age`] (so a run that is just starting is never touched).
 ///
 /// Best effort and Linux-specific (/dev/shm); never fails, returns what it did.
 pub fn cleanup_stale_runs(own: Option<&RunId>) -> StaleCleanup {
     let mut out = StaleCleanup::default();
     let own_prefix = own.map(RunId::prefix);
-    let node_dir = Config::default().global.node_dir();
-    let node_dir = std::path::PathBuf::from(node_dir.as_string().to_string());
+    let node_dir = node_dir();
+    let stale_age = stale_run_age();
 
     let mut prefixes_with_nodes = std::collections::BTreeSet::new();
     if let Ok(entries) = std::fs::read_dir(&node_dir) {
@@ -61,7 +90,7 @@ pub fn cleanup_stale_runs(own: Option<&RunId>) -> StaleCleanup {
     }
 
     // Per-prefix management segments: remove those of runs that have nothing else left.
-    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+    let Ok(entries) = std::fs::read_dir(SHM_DIR) else {
         return out;
     };
     let mut segments: std::collections::BTreeMap<String, Vec<(String, bool)>> = Default::default();
@@ -73,7 +102,7 @@ pub fn cleanup_stale_runs(own: Option<&RunId>) -> StaleCleanup {
                 .and_then(|m| m.modified())
                 .ok()
                 .and_then(|t| t.elapsed().ok())
-                .is_some_and(|age| age > Duration::from_secs(60));
+                .is_some_and(|age| age >= stale_age);
             segments
                 .entry(prefix.to_owned())
                 .or_default()
@@ -89,13 +118,97 @@ pub fn cleanup_stale_runs(own: Option<&RunId>) -> StaleCleanup {
         if Some(&prefix) == own_prefix.as_ref() || still_has_nodes(&prefix) {
             continue;
         }
-        if let [(name, true)] = files.as_slice() {
-            if name.ends_with(".global_mgmt") && shm_unlink(format!("/{name}").as_str()).is_ok() {
-                out.segments += 1;
+        if files.iter().all(|(_, old)| *old) {
+            for (name, _) in &files {
+                if shm_unlink(format!("/{name}").as_str()).is_ok() {
+                    out.segments += 1;
+                }
             }
         }
     }
     out
+}
+
+/// Removes what a run that has ended leaves of itself: the dead nodes of its prefix (a killed
+/// controller whose replacement never came) and the per-prefix management segment iceoryx2
+/// keeps in /dev/shm even after every node of the prefix is gone (its node counter). Returns
+/// what is still there afterwards: the paths of every file and shared-memory segment of the
+/// prefix (none, after a clean run).
+///
+/// # When to call
+/// Once every process of the run has dropped its node (the supervisor, after its children
+/// have exited and its own node is gone): iceoryx2 reads the segment only when it creates a node.
+pub fn remove_run_leftovers(run: &RunId) -> Vec<PathBuf> {
+    let prefix = run.prefix();
+    if let Ok(cfg) = config_for_prefix(&prefix) {
+        let _ = Node::<Svc>::list(&cfg, |state| {
+            if let NodeState::Dead(view) = state {
+                let _ = view.try_remove_stale_resources();
+            }
+            CallbackProgression::Continue
+        });
+    }
+    for path in files_of_prefix(Path::new(SHM_DIR), &prefix) {
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+        if let Some(name) = name.filter(|n| n.ends_with(".global_mgmt")) {
+            let _ = shm_unlink(format!("/{name}").as_str());
+        }
+    }
+    run_files(run)
+}
+
+/// Every file and shared-memory segment of `run`'s prefix: in /dev/shm and anywhere under the
+/// iceoryx2 root (node directories are named by node id, their files by prefix).
+pub fn run_files(run: &RunId) -> Vec<PathBuf> {
+    let prefix = run.prefix();
+    let root = node_dir()
+        .parent()
+        .map(Path::to_owned)
+        .unwrap_or_else(|| PathBuf::from("/tmp/iceoryx2"));
+    let mut found = files_of_prefix(Path::new(SHM_DIR), &prefix);
+    let mut dirs = vec![root];
+    while let Some(dir) = dirs.pop() {
+        let Ok(entries) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for entry in entries.flatten() {
+            let path = entry.path();
+            if entry.file_type().is_ok_and(|t| t.is_dir()) {
+                dirs.push(path);
+            } else if entry.file_name().to_string_lossy().starts_with(&prefix) {
+                found.push(path);
+            }
+        }
+    }
+    found.sort();
+    found
+}
+
+/// Entries of `dir` (not recursive) whose name starts with `prefix`.
+fn files_of_prefix(dir: &Path, prefix: &str) -> Vec<PathBuf> {
+    std::fs::read_dir(dir)
+        .map(|entries| {
+            entries
+                .flatten()
+                .filter(|e| e.file_name().to_string_lossy().starts_with(prefix))
+                .map(|e| e.path())
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Makes `run`'s management segment user-only. iceoryx2 0.10 creates it with global access
+/// (`enable_global_access(true)` in node/global_management_segment.rs, then fchmod 0666, which
+/// no umask narrows); every other file of a run is already user-only (0600 or 0400).
+pub fn restrict_management_segment(run: &RunId) {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt};
+    for path in files_of_prefix(Path::new(SHM_DIR), &run.prefix()) {
+        let is_mgmt = path.to_string_lossy().ends_with(".global_mgmt");
+        let open_to_others = std::fs::metadata(&path).is_ok_and(|m| m.mode() & 0o077 != 0);
+        if is_mgmt && open_to_others {
+            let _ = std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600));
+        }
+    }
 }
 
 /// `clmr_<run>_` if `file_name` starts with a run prefix.
@@ -109,6 +222,18 @@ fn run_prefix_of(file_name: &str) -> Option<&str> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_stale_age_is_the_constant_unless_the_environment_says_otherwise() {
+        // The only test of this crate that touches the variable.
+        std::env::remove_var(STALE_AGE_ENV);
+        assert_eq!(stale_run_age(), STALE_RUN_AGE);
+        std::env::set_var(STALE_AGE_ENV, "0.5");
+        assert_eq!(stale_run_age(), Duration::from_millis(500));
+        std::env::set_var(STALE_AGE_ENV, "-1");
+        assert_eq!(stale_run_age(), STALE_RUN_AGE);
+        std::env::remove_var(STALE_AGE_ENV);
+    }
 
     #[test]
     fn prefix_parsing() {

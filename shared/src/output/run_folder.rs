@@ -94,10 +94,12 @@ pub const OPTIONAL_REPORT_FIELDS: &[&str] = &[
     "settling_time_s",
     "detected_after_ms",
     "recovered_after_ms",
-    // timing.loop_allocations
+    // timing.loop_allocations (plant and controller: timing.loop_page_faults too)
     "plant",
+    "plant_pool_hits",
     "plant_samples_sent",
     "controller",
+    "controller_pool_hits",
     "controller_samples_sent",
 ];
 

@@ -7,6 +7,8 @@
 //! * the stack with MCAP recording vs without: latency p50;
 //! * with `--live-client`: the stack served `--live` with one Foxglove client subscribed to
 //!   /state and /torque at full rate vs the stack without `--live`: latency p50.
+//! * with `--pool-baseline`: the stack with its loops' block pool off (`CLMR_ALLOC_POOL=off`:
+//!   iceoryx2's per-sample blocks come from the system allocator) vs the stack: latency p50.
 //!
 //! Prints a markdown table and the medians of the ratios; `--json` prints the raw numbers.
 
@@ -30,6 +32,9 @@ struct Args {
     /// Also run the stack with `--live` and one connected client reading /state and /torque.
     #[arg(long)]
     live_client: bool,
+    /// Also run the stack with the loops' block pool off (CLMR_ALLOC_POOL=off).
+    #[arg(long)]
+    pool_baseline: bool,
 }
 
 fn sibling(name: &str) -> Result<PathBuf> {
@@ -54,6 +59,14 @@ fn run_json(program: &str, args: &[String]) -> Result<Value> {
 /// state to schedule the gains, which is not part of the raw ping-pong it is compared with).
 fn stack(seconds: f64, mcap: bool, fuzzy: bool) -> Result<Value> {
     Ok(stack_run(seconds, mcap, fuzzy, &[], |_| Ok(()))?["timing"].clone())
+}
+
+/// One realtime run of the stack (fixed gains, MCAP) with the loops' block pool off.
+fn stack_without_pool(seconds: f64) -> Result<Value> {
+    std::env::set_var(shared::os::loop_memory::ALLOC_POOL_ENV, "off");
+    let report = stack_run(seconds, true, false, &[], |_| Ok(()));
+    std::env::remove_var(shared::os::loop_memory::ALLOC_POOL_ENV);
+    Ok(report?["timing"].clone())
 }
 
 /// One realtime run of the stack with `extra` flags, `during` called once it started; returns
@@ -213,6 +226,11 @@ fn main() -> Result<()> {
         } else {
             None
         };
+        let without_pool = if args.pool_baseline {
+            Some(stack_without_pool(args.seconds)?)
+        } else {
+            None
+        };
         let mut row = serde_json::json!({
             "round": round,
             "pingpong_latency_p50_us": get(&ping, &["latency_us", "p50"]),
@@ -228,6 +246,11 @@ fn main() -> Result<()> {
             row["stack_live_deadline_misses"] = get(report, &["timing", "deadline_misses"]).into();
             row["live"] = report["live"].clone();
             row["live_client_received"] = (*received).into();
+        }
+        if let Some(timing) = &without_pool {
+            row["stack_no_pool_latency_p50_us"] = get(timing, &["latency_us", "p50"]).into();
+            row["stack_no_pool_system_allocations"] = timing["loop_allocations"].clone();
+            row["stack_loop_allocations"] = with_mcap["loop_allocations"].clone();
         }
         eprintln!("round {round}: {row}");
         rows.push(row);
@@ -247,6 +270,12 @@ fn main() -> Result<()> {
     if args.live_client {
         summary["latency_ratio_live_client_over_no_live"] =
             ratio("stack_live_latency_p50_us", "stack_latency_p50_us").into();
+    }
+    if args.pool_baseline {
+        summary["latency_ratio_pool_over_no_pool"] =
+            ratio("stack_latency_p50_us", "stack_no_pool_latency_p50_us").into();
+        summary["latency_ratio_no_pool_over_pingpong"] =
+            ratio("stack_no_pool_latency_p50_us", "pingpong_latency_p50_us").into();
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
@@ -286,6 +315,31 @@ fn main() -> Result<()> {
             .as_f64()
             .unwrap_or(f64::NAN)
     );
+    if args.pool_baseline {
+        println!();
+        println!("| round | pingpong p50 µs | stack (pool) p50 µs | stack (pool off) p50 µs |");
+        println!("|---|---|---|---|");
+        for r in &rows {
+            let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
+            println!(
+                "| {} | {:.1} | {:.1} | {:.1} |",
+                r["round"],
+                f("pingpong_latency_p50_us"),
+                f("stack_latency_p50_us"),
+                f("stack_no_pool_latency_p50_us")
+            );
+        }
+        println!();
+        for (what, key) in [
+            ("pool / pool off", "latency_ratio_pool_over_no_pool"),
+            ("pool off / pingpong", "latency_ratio_no_pool_over_pingpong"),
+        ] {
+            println!(
+                "median ratio, {what} latency p50: {:.3}",
+                summary[key].as_f64().unwrap_or(f64::NAN)
+            );
+        }
+    }
     if args.live_client {
         println!();
         println!("| round | stack p50 µs | stack --live + 1 client p50 µs | misses w/o / with | client received | live sent / dropped |");

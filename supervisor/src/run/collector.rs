@@ -10,9 +10,11 @@ use crate::recorder::{Record, Recorder};
 use controller::{velocity_error, GainSchedule};
 use shared::contract::faults::FaultMonitor;
 use shared::contract::gains::RefusedGainSet;
-use shared::contract::report::{LoopAllocations, RealtimeGranted, Timing};
+use shared::contract::report::{
+    LoopAllocations, LoopPageFaults, PageFaults, RealtimeGranted, Timing,
+};
 use shared::contract::wire::{
-    Event, EventSample, GainSample, LoopReport, StateSample, TorqueSample,
+    Event, EventSample, GainSample, LoopMemory, LoopReport, Role, StateSample, TorqueSample,
 };
 use shared::ResolvedRun;
 use std::time::Instant;
@@ -31,6 +33,9 @@ pub struct ChildReports {
     pub realtime: Vec<String>,
     pub plant_stopped: Option<LoopReport>,
     pub controller_stopped: Option<LoopReport>,
+    /// Their LoopMemory events.
+    pub plant_memory: Option<LoopMemory>,
+    pub controller_memory: Option<LoopMemory>,
     /// The plant's Singular or Diverged event.
     pub end_event: Option<EventSample>,
 }
@@ -44,6 +49,15 @@ impl ChildReports {
         }
     }
 
+    /// Filed by the role the event names.
+    pub fn file_memory(&mut self, role: Role, memory: LoopMemory) {
+        match role {
+            Role::Plant => self.plant_memory = Some(memory),
+            Role::Controller => self.controller_memory = Some(memory),
+            Role::Supervisor => {}
+        }
+    }
+
     pub fn both_stopped(&self) -> bool {
         self.plant_stopped.is_some() && self.controller_stopped.is_some()
     }
@@ -52,11 +66,28 @@ impl ChildReports {
     pub fn loop_allocations(&self) -> LoopAllocations {
         let allocations = |r: &Option<LoopReport>| r.map(|r| r.allocations());
         let sent = |r: &Option<LoopReport>| r.map(|r| r.samples_sent());
+        let pool_hits = |m: &Option<LoopMemory>| m.map(|m| m.pool_hits);
         LoopAllocations {
             plant: allocations(&self.plant_stopped),
+            plant_pool_hits: pool_hits(&self.plant_memory),
             plant_samples_sent: sent(&self.plant_stopped),
             controller: allocations(&self.controller_stopped),
+            controller_pool_hits: pool_hits(&self.controller_memory),
             controller_samples_sent: sent(&self.controller_stopped),
+        }
+    }
+
+    /// Their loops' page faults, from their LoopMemory events.
+    pub fn loop_page_faults(&self) -> LoopPageFaults {
+        let faults = |m: &Option<LoopMemory>| {
+            m.map(|m| PageFaults {
+                minor: m.minor_faults,
+                major: m.major_faults,
+            })
+        };
+        LoopPageFaults {
+            plant: faults(&self.plant_memory),
+            controller: faults(&self.controller_memory),
         }
     }
 }
@@ -144,6 +175,7 @@ impl Collector {
         match e.event() {
             Ok(Event::Started { .. }) => self.children.realtime.push(e.text().to_string()),
             Ok(Event::Stopped { report }) => self.children.file_stop(report),
+            Ok(Event::LoopMemory { role, memory }) => self.children.file_memory(role, memory),
             Ok(Event::Singular { .. } | Event::Diverged { .. }) => {
                 self.children.end_event = Some(e);
                 self.progress.note(format_args!("{}", e.text()));
@@ -180,8 +212,12 @@ impl Collector {
             .last_state()
             .map(|s| s.missed_cycles as u64)
             .unwrap_or(0);
-        self.timing
-            .report(deadline_misses, realtime, self.children.loop_allocations())
+        self.timing.report(
+            deadline_misses,
+            realtime,
+            self.children.loop_allocations(),
+            self.children.loop_page_faults(),
+        )
     }
 }
 

@@ -5,7 +5,7 @@
 
 use crate::recorder::TimingRecord;
 use crate::timing::{latency_ns, wake_lateness_ns, LatencyHistogram};
-use shared::contract::report::{LoopAllocations, RealtimeGranted, Timing};
+use shared::contract::report::{LoopAllocations, LoopPageFaults, RealtimeGranted, Timing};
 use shared::contract::wire::{StateSample, TorqueSample};
 
 /// Samples missing from one publisher's stream, from the gaps in its `seq`.
@@ -121,6 +121,7 @@ impl LoopTiming {
         deadline_misses: u64,
         realtime: RealtimeGranted,
         loop_allocations: LoopAllocations,
+        loop_page_faults: LoopPageFaults,
     ) -> Timing {
         Timing {
             tick_lateness_us: self.lateness.percentiles_us(),
@@ -131,6 +132,7 @@ impl LoopTiming {
             failsafe_cycles: self.failsafe_cycles,
             realtime,
             loop_allocations,
+            loop_page_faults,
         }
     }
 }

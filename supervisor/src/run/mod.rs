@@ -106,9 +106,25 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
     let choice = args.scheduler.choice(SchedulerKind::Fuzzy)?;
     let schedule = GainSchedule::resolve(&choice, &mut resolved)?;
 
-    let mut stack = launch::launch(args, &resolved, &schedule)?;
-    let mut collector = collector::Collector::new(&resolved, stack.recorder.take(), schedule);
-    let policy = watch::WatchPolicy::new(args, &resolved, collector.scheduling.schedule());
+    let stack = launch::launch(args, &resolved, &schedule)?;
+    let run_id = stack.run_id.clone();
+    let exit_code = watch_and_report(args, &resolved, schedule, stack);
+    // The stack (our node, and the children) is gone: nothing of the run may stay behind.
+    let left = shared::ipc::remove_run_leftovers(&run_id);
+    if !left.is_empty() {
+        tracing::warn!("run {run_id} left {} files behind: {left:?}", left.len());
+    }
+    exit_code
+}
+
+fn watch_and_report(
+    args: &SupervisorRunArgs,
+    resolved: &shared::ResolvedRun,
+    schedule: GainSchedule,
+    mut stack: launch::Stack,
+) -> anyhow::Result<i32> {
+    let mut collector = collector::Collector::new(resolved, stack.recorder.take(), schedule);
+    let policy = watch::WatchPolicy::new(args, resolved, collector.scheduling.schedule());
     let end = watch::watch(&mut stack, &mut collector, &policy)?;
     let counts = shutdown::shutdown(&mut stack, &mut collector, &end)?;
     let report = report::write_report(args, &stack, collector, &end, counts)?;

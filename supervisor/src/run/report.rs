@@ -6,6 +6,7 @@ use super::shutdown::Counts;
 use super::watch::{WatchEnd, PLANT_SILENCE_LIMIT};
 use super::SupervisorRunArgs;
 use anyhow::Context;
+use shared::contract::report::PageFaults;
 use shared::output::plots::{write_latency_histogram, LatencySeries};
 use shared::output::{print_faults, print_summary, write_run, OutputOptions};
 use shared::{Outcome, Report, Status};
@@ -158,15 +159,26 @@ fn print_timing(report: &Report) {
         );
     }
     let fmt_alloc = |a: Option<u64>| a.map(|a| a.to_string()).unwrap_or_else(|| "?".into());
+    let fmt_faults = |f: Option<PageFaults>| {
+        f.map(|f| format!("{} minor, {} major", f.minor, f.major))
+            .unwrap_or_else(|| "?".into())
+    };
     let a = &t.loop_allocations;
     println!(
-        "deadline misses {}, fail-safe cycles {}, loop allocations: plant {} for {} samples sent, controller {} for {} (iceoryx2 0.10 allocates one per sample)",
+        "deadline misses {}, fail-safe cycles {}, loop system allocations: plant {} (pool hits {}, samples sent {}), controller {} (pool hits {}, samples sent {})",
         t.deadline_misses,
         t.failsafe_cycles,
         fmt_alloc(a.plant),
+        fmt_alloc(a.plant_pool_hits),
         fmt_alloc(a.plant_samples_sent),
         fmt_alloc(a.controller),
+        fmt_alloc(a.controller_pool_hits),
         fmt_alloc(a.controller_samples_sent)
+    );
+    println!(
+        "loop page faults: plant {}, controller {}",
+        fmt_faults(t.loop_page_faults.plant),
+        fmt_faults(t.loop_page_faults.controller)
     );
     if t.realtime.requested {
         println!(

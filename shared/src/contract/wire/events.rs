@@ -13,6 +13,7 @@
 //! | `PlantReady`, `ControllerReady`, `SupervisorReady` | the role | 0 |
 //! | `Started` | the role | 0 |
 //! | `Stopped` | the role | plant: allocations, samples sent, missed cycles, fail-safe cycles; controller: allocations, samples sent, states answered, 0 |
+//! | `LoopMemory` | the role | system-allocator calls, pool hits, minor page faults, major page faults (all in the loop) |
 //! | `FailSafeEntered`, `FailSafeExited` | plant | 0 |
 //! | `GainSetApplied` | gain-set id (low 32 bits) | k1, k2, t1, t2 |
 //! | `GainSetRefused` | gain-set id (low 32 bits) | field, reason, value, h (see [`Event::GainSetRefused`]) |
@@ -41,6 +42,8 @@ pub enum EventKind {
     Started = 10,
     /// A process's loop ended: the last event it sends, with what its loop did.
     Stopped = 11,
+    /// A process's loop ended: what it asked of the memory system (sent just before `Stopped`).
+    LoopMemory = 12,
     /// The plant applies its safe torque (torque samples stopped).
     FailSafeEntered = 20,
     /// Torque samples are back; the plant leaves fail-safe.
@@ -67,12 +70,13 @@ pub enum EventKind {
 
 impl EventKind {
     /// Every kind, in discriminant order.
-    pub const ALL: [EventKind; 15] = [
+    pub const ALL: [EventKind; 16] = [
         EventKind::PlantReady,
         EventKind::ControllerReady,
         EventKind::SupervisorReady,
         EventKind::Started,
         EventKind::Stopped,
+        EventKind::LoopMemory,
         EventKind::FailSafeEntered,
         EventKind::FailSafeExited,
         EventKind::GainSetApplied,
@@ -100,8 +104,9 @@ impl TryFrom<u32> for EventKind {
     }
 }
 
-/// What a process's real-time loop did, sent with its [`Event::Stopped`]: the allocation count
-/// proves the loop allocation-free but for what iceoryx2 allocates per sample sent.
+/// What a process's real-time loop did, sent with its [`Event::Stopped`]: `allocations` counts
+/// the calls into the system allocator (0 once the block pool serves what iceoryx2 0.10
+/// allocates per sample sent; [`Event::LoopMemory`] has the pool's hits).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LoopReport {
     Plant {
@@ -126,7 +131,7 @@ impl LoopReport {
         }
     }
 
-    /// Heap allocations inside the loop.
+    /// System-allocator calls inside the loop.
     pub const fn allocations(&self) -> u64 {
         match *self {
             LoopReport::Plant { allocations, .. } | LoopReport::Controller { allocations, .. } => {
@@ -144,6 +149,30 @@ impl LoopReport {
     }
 }
 
+/// What a real-time loop asked of the memory system between its start and its end: the proof
+/// that it ran in bounded time (0 system-allocator calls; 0 page faults once mlockall'd).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LoopMemory {
+    /// Calls into the system allocator (alloc, alloc_zeroed, realloc), process-wide.
+    pub system_allocations: u64,
+    /// Small blocks served by the pre-allocated pool instead (what iceoryx2 0.10 allocates per
+    /// sample).
+    pub pool_hits: u64,
+    /// Page faults of the loop's thread (getrusage RUSAGE_THREAD deltas).
+    pub minor_faults: u64,
+    pub major_faults: u64,
+}
+
+impl std::fmt::Display for LoopMemory {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} system-allocator calls, {} pool hits, page faults {} minor {} major",
+            self.system_allocations, self.pool_hits, self.minor_faults, self.major_faults
+        )
+    }
+}
+
 /// What an [`EventSample`] means. Its time (`t_s`) and message (`text`) are the sample's own.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Event {
@@ -153,6 +182,8 @@ pub enum Event {
     Started { role: Role },
     /// A loop ended; the report names the process (the supervisor files it by that role).
     Stopped { report: LoopReport },
+    /// `role`'s loop ended; what it asked of the memory system (sent just before its `Stopped`).
+    LoopMemory { role: Role, memory: LoopMemory },
     /// The plant applies its safe torque; the text says after how many cycles.
     FailSafeEntered,
     /// The plant has fresh torque again; the text says for which state.
@@ -205,6 +236,7 @@ impl Event {
             Event::Ready { role } => role.ready_event(),
             Event::Started { .. } => EventKind::Started,
             Event::Stopped { .. } => EventKind::Stopped,
+            Event::LoopMemory { .. } => EventKind::LoopMemory,
             Event::FailSafeEntered => EventKind::FailSafeEntered,
             Event::FailSafeExited => EventKind::FailSafeExited,
             Event::GainSetApplied { .. } => EventKind::GainSetApplied,
@@ -273,6 +305,15 @@ impl Event {
                     samples_sent as f64,
                     states_answered as f64,
                     0.0,
+                ],
+            ),
+            Event::LoopMemory { role: r, memory } => (
+                role(r),
+                [
+                    memory.system_allocations as f64,
+                    memory.pool_hits as f64,
+                    memory.minor_faults as f64,
+                    memory.major_faults as f64,
                 ],
             ),
             Event::FailSafeEntered | Event::FailSafeExited => (role(Role::Plant), [0.0; 4]),
@@ -348,6 +389,15 @@ impl Event {
                             value: Role::Supervisor as u32,
                         })
                     }
+                },
+            },
+            EventKind::LoopMemory => Event::LoopMemory {
+                role: role()?,
+                memory: LoopMemory {
+                    system_allocations: v[0] as u64,
+                    pool_hits: v[1] as u64,
+                    minor_faults: v[2] as u64,
+                    major_faults: v[3] as u64,
                 },
             },
             EventKind::FailSafeEntered => Event::FailSafeEntered,
@@ -617,6 +667,15 @@ mod tests {
                     states_answered: 2998,
                 },
             },
+            Event::LoopMemory {
+                role: Role::Controller,
+                memory: LoopMemory {
+                    system_allocations: 1,
+                    pool_hits: 2999,
+                    minor_faults: 5,
+                    major_faults: 2,
+                },
+            },
             Event::FailSafeEntered,
             Event::FailSafeExited,
             Event::GainSetApplied {
@@ -755,6 +814,18 @@ mod tests {
                 }
             }),
             (11, 1, [5.0, 4.0, 3.0, 0.0])
+        );
+        assert_eq!(
+            raw(Event::LoopMemory {
+                role: Role::Plant,
+                memory: LoopMemory {
+                    system_allocations: 0,
+                    pool_hits: 2003,
+                    minor_faults: 7,
+                    major_faults: 1
+                }
+            }),
+            (12, 0, [0.0, 2003.0, 7.0, 1.0])
         );
         assert_eq!(raw(Event::FailSafeEntered), (20, 0, [0.0; 4]));
         assert_eq!(

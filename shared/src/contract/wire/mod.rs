@@ -16,7 +16,7 @@ use nix::time::{clock_gettime, ClockId};
 
 mod events;
 
-pub use events::{Event, EventKind, EventSample, LoopReport, RawEvent, EVENT_TEXT_LEN};
+pub use events::{Event, EventKind, EventSample, LoopMemory, LoopReport, RawEvent, EVENT_TEXT_LEN};
 
 /// Nanoseconds of `CLOCK_MONOTONIC`.
 ///

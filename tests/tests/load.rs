@@ -1,0 +1,189 @@
+//! The stack under load: one CPU hog per core, started and ended by the test itself.
+//!
+//! Its own test binary (cargo runs test binaries one after another, so the hogs never share the
+//! machine with another binary's timing tests), and its tests one at a time ([`SERIAL`]).
+//! Each hog is a bash busy loop that ends itself after [`HOG_LIFETIME_S`] even if this process
+//! dies; [`CpuHogs`] ends each by its pid (kill, then wait) when dropped, a failed test included.
+
+mod common;
+
+use common::*;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::time::Duration;
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The longest a hog lives, whatever becomes of the test (bash's `$SECONDS`: no fork per turn).
+const HOG_LIFETIME_S: u32 = 90;
+
+/// One busy process per core, ended by pid on drop.
+struct CpuHogs(Vec<Child>);
+
+impl CpuHogs {
+    fn one_per_core() -> Self {
+        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+        let hogs = (0..cores)
+            .map(|_| {
+                Command::new("bash")
+                    .args([
+                        "-c",
+                        &format!("while [ $SECONDS -lt {HOG_LIFETIME_S} ]; do :; done"),
+                    ])
+                    .stdin(Stdio::null())
+                    .stdout(Stdio::null())
+                    .stderr(Stdio::null())
+                    .spawn()
+                    .expect("bash starts")
+            })
+            .collect();
+        // Let the scheduler see them busy before the run starts.
+        std::thread::sleep(Duration::from_millis(300));
+        Self(hogs)
+    }
+
+    fn pids(&self) -> Vec<u32> {
+        self.0.iter().map(Child::id).collect()
+    }
+}
+
+impl Drop for CpuHogs {
+    fn drop(&mut self) {
+        for hog in &mut self.0 {
+            let _ = hog.kill();
+            let _ = hog.wait();
+        }
+    }
+}
+
+/// A realtime `supervisor run --fixed --scenario slalom` of `seconds` into a fresh folder.
+fn realtime_run(name: &str, seconds: &str, rt: bool) -> (tempfile::TempDir, std::path::PathBuf) {
+    let (tmp, dir) = out_dir(name);
+    let mut args = vec![
+        "run",
+        "--fixed",
+        "--scenario",
+        "slalom",
+        "--duration",
+        seconds,
+        "--no-plots",
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    if rt {
+        args.push("--rt");
+    }
+    let out = run("supervisor", &args);
+    assert!(out.status.success(), "{}", text(&out));
+    (tmp, dir)
+}
+
+fn lateness_p99_us(dir: &Path) -> f64 {
+    report(dir)["timing"]["tick_lateness_us"]["p99"]
+        .as_f64()
+        .expect("tick_lateness_us.p99")
+}
+
+fn is_root() -> bool {
+    // SAFETY: geteuid has no preconditions.
+    unsafe { libc::geteuid() == 0 }
+}
+
+#[test]
+fn with_rt_a_loaded_run_wakes_within_three_times_the_idle_p99() {
+    let _serial = serial();
+    if !is_root() {
+        eprintln!("skipped: --rt needs root for SCHED_FIFO and mlockall (CI runs as root)");
+        return;
+    }
+    let (_idle_tmp, idle) = realtime_run("load-rt-idle", "5", true);
+    let idle_p99 = lateness_p99_us(&idle);
+
+    let hogs = CpuHogs::one_per_core();
+    let (_tmp, loaded) = realtime_run("load-rt", "5", true);
+    let still_busy = hogs.pids().into_iter().all(pid_alive);
+    drop(hogs);
+    assert!(still_busy, "a hog ended before the run did");
+
+    let r = report(&loaded);
+    assert_eq!(r["outcome"]["status"], "completed", "{r}");
+    assert_eq!(r["timing"]["realtime"]["sched_fifo"], true, "{r}");
+    let load_p99 = lateness_p99_us(&loaded);
+    eprintln!(
+        "--rt wake lateness p99: idle {idle_p99:.1} µs, under load {load_p99:.1} µs; deadline \
+         misses idle {}, under load {}",
+        report(&idle)["timing"]["deadline_misses"],
+        r["timing"]["deadline_misses"]
+    );
+    assert!(
+        load_p99 <= 3.0 * idle_p99,
+        "wake lateness p99 under load {load_p99} µs > 3 × idle {idle_p99} µs"
+    );
+}
+
+#[test]
+fn without_rt_a_loaded_run_completes_counts_its_misses_and_records_everything() {
+    let _serial = serial();
+    let hogs = CpuHogs::one_per_core();
+    let (_tmp, dir) = realtime_run("load-nort", "8", false);
+    let still_busy = hogs.pids().into_iter().all(pid_alive);
+    drop(hogs);
+    assert!(still_busy, "a hog ended before the run did");
+
+    let r = report(&dir);
+    assert_eq!(r["outcome"]["status"], "completed", "{r}");
+    let messages = mcap_messages(&dir);
+    let states = &messages["/state"];
+    let torques = &messages["/torque"];
+
+    // Deadline misses: report.json has the plant's own count, which the last state carries.
+    let misses = r["timing"]["deadline_misses"].as_u64().expect("misses");
+    let last_missed = states
+        .iter()
+        .filter_map(|s| s["missed_cycles"].as_u64())
+        .max()
+        .unwrap_or(0);
+    assert_eq!(misses, last_missed, "report vs /state");
+
+    // Fail-safe: the report's cycles are the states sent while braking, and /events tells of
+    // every entry (and exit) the states show.
+    let failsafe_cycles = r["timing"]["failsafe_cycles"].as_u64().expect("cycles");
+    // The supervisor counts the states of the run, not the final one (flag 1).
+    let final_state = |s: &serde_json::Value| s["flags"].as_u64().unwrap_or(0) & 1 != 0;
+    let braking_states = states
+        .iter()
+        .filter(|s| s["failsafe"] == 1 && !final_state(s))
+        .count() as u64;
+    assert_eq!(failsafe_cycles, braking_states, "report vs /state");
+    let events = &messages["/events"];
+    let count = |kind: &str| events.iter().filter(|e| e["kind"] == kind).count() as u64;
+    let (entered, exited) = (count("FailSafeEntered"), count("FailSafeExited"));
+    let entries_in_states = states
+        .windows(2)
+        .filter(|w| w[0]["failsafe"] == 0 && w[1]["failsafe"] == 1)
+        .count() as u64;
+    assert_eq!(
+        entered, entries_in_states,
+        "/events vs /state: {entered} entries"
+    );
+    assert!(
+        exited == entered || exited + 1 == entered,
+        "{entered} in, {exited} out"
+    );
+    assert_eq!(entered > 0, failsafe_cycles > 0);
+    eprintln!(
+        "without --rt under load: {misses} deadline misses, wake p99 {:.1} µs, {failsafe_cycles} \
+         fail-safe cycles ({entered} entries)",
+        lateness_p99_us(&dir)
+    );
+
+    // Nothing lost on the way to the recording.
+    assert_gap_free(&SeqStream::of(states), cycles(&r) / 2, "/state");
+    assert_gap_free(&SeqStream::of(torques), cycles(&r) / 2, "/torque");
+    assert_eq!(r["samples"]["dropped"], 0, "{r}");
+}

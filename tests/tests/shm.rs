@@ -1,0 +1,127 @@
+//! Shared memory and iceoryx2 files of a run: user-only while it runs, nothing left after it
+//! ends cleanly, and nothing left of a SIGKILLed run once the next run has swept it (with the
+//! stale-age threshold lowered by `CLMR_STALE_AGE_S`).
+
+mod common;
+
+use common::*;
+use shared::ipc::{run_files, RunId, STALE_AGE_ENV};
+use std::os::unix::fs::PermissionsExt;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// One at a time: the SIGKILL test's next run sweeps every stale prefix at age 0.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn run_id_of(dir: &Path) -> RunId {
+    let info = run_info(dir);
+    RunId::new(info["run_id"].as_str().expect("run.json run_id")).expect("a run id")
+}
+
+/// Waits until `pid` is gone (reaped by its parent or by init), or panics.
+fn wait_gone(pid: u32) {
+    let start = Instant::now();
+    while pid_alive(pid) {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "{pid} still alive"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// A short lockstep run into `dir`, with `env` set.
+fn short_run(dir: &Path, env: &[(&str, &str)]) -> std::process::Output {
+    command("supervisor")
+        .args([
+            "run",
+            "--fixed",
+            "--mode",
+            "lockstep",
+            "--scenario",
+            "slalom",
+            "--duration",
+            "0.5",
+            "--no-plots",
+            "--out",
+            dir.to_str().unwrap(),
+        ])
+        .envs(env.iter().copied())
+        .output()
+        .expect("supervisor runs")
+}
+
+fn modes(files: &[PathBuf]) -> Vec<(PathBuf, u32)> {
+    files
+        .iter()
+        .filter_map(|f| {
+            let mode = std::fs::metadata(f).ok()?.permissions().mode() & 0o777;
+            Some((f.clone(), mode))
+        })
+        .collect()
+}
+
+#[test]
+fn a_run_s_files_are_user_only_while_it_runs_and_gone_after_it_ends() {
+    let _serial = serial();
+    let (_tmp, dir, mut sup) = start_stack("shm-clean", "2");
+    let run = run_id_of(&dir);
+    // Up and running: every port, segment and the management segment exist.
+    std::thread::sleep(Duration::from_millis(500));
+    let during = run_files(&run);
+    assert!(
+        during
+            .iter()
+            .any(|f| f.to_string_lossy().ends_with(".global_mgmt")),
+        "the management segment exists while the run runs: {during:?}"
+    );
+    assert!(during.len() > 10, "{during:?}");
+    let open = modes(&during)
+        .into_iter()
+        .filter(|(_, mode)| mode & 0o077 != 0)
+        .collect::<Vec<_>>();
+    assert!(open.is_empty(), "files others may read or write: {open:?}");
+
+    assert!(wait_with_timeout(&mut sup, Duration::from_secs(30)).success());
+    assert_eq!(report(&dir)["outcome"]["status"], "completed");
+    assert_eq!(run_files(&run), Vec::<PathBuf>::new(), "left behind");
+}
+
+#[test]
+fn a_killed_run_is_gone_after_the_next_run_and_the_stale_age() {
+    let _serial = serial();
+    let (_tmp, dir, mut sup) = start_stack("shm-killed", "10");
+    let run = run_id_of(&dir);
+    std::thread::sleep(Duration::from_millis(1000));
+    let pids = ["controller_pid", "plant_pid", "supervisor_pid"].map(|who| pid_of(&dir, who));
+    for pid in pids {
+        // SAFETY: pids of our own stack.
+        unsafe { libc::kill(pid as i32, libc::SIGKILL) };
+    }
+    let _ = sup.wait();
+    for pid in pids {
+        wait_gone(pid);
+    }
+    let killed = run_files(&run);
+    assert!(
+        !killed.is_empty(),
+        "a SIGKILL leaves the run's files behind"
+    );
+
+    let (_tmp2, next) = out_dir("shm-next");
+    let out = short_run(&next, &[(STALE_AGE_ENV, "0")]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert_eq!(
+        run_files(&run),
+        Vec::<PathBuf>::new(),
+        "left of the killed run (it had {} files)",
+        killed.len()
+    );
+    // The next run left nothing of its own either.
+    assert_eq!(run_files(&run_id_of(&next)), Vec::<PathBuf>::new());
+}
