@@ -650,7 +650,8 @@ fn loops_allocate_only_what_iceoryx2_allocates_per_sample() {
         ],
     );
     assert!(out.status.success(), "{}", text(&out));
-    assert_loops_never_called_the_system_allocator(&dir, 2000);
+    // Counted from the end of each loop's first cycle (its warm-up).
+    assert_loops_never_called_the_system_allocator(&dir, 1990);
     // The event the counts came from is in the recording, one per loop.
     let events = &mcap_messages(&dir)["/events"];
     let loop_memory = events.iter().filter(|e| e["kind"] == "LoopMemory").count();
