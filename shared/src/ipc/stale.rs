@@ -31,8 +31,12 @@ pub const STALE_AGE_ENV: &str = "CLMR_STALE_AGE_S";
 
 /// [`STALE_RUN_AGE`], or what [`STALE_AGE_ENV`] says if it is a number of seconds >= 0.
 pub fn stale_run_age() -> Duration {
-    std::env::var(STALE_AGE_ENV)
-        .ok()
+    stale_age_from(std::env::var(STALE_AGE_ENV).ok().as_deref())
+}
+
+/// The stale age a value of [`STALE_AGE_ENV`] sets; [`STALE_RUN_AGE`] for none or a bad one.
+fn stale_age_from(seconds: Option<&str>) -> Duration {
+    seconds
         .and_then(|s| s.trim().parse::<f64>().ok())
         .and_then(|s| Duration::try_from_secs_f64(s).ok())
         .unwrap_or(STALE_RUN_AGE)
@@ -225,14 +229,11 @@ mod tests {
 
     #[test]
     fn the_stale_age_is_the_constant_unless_the_environment_says_otherwise() {
-        // The only test of this crate that touches the variable.
-        std::env::remove_var(STALE_AGE_ENV);
-        assert_eq!(stale_run_age(), STALE_RUN_AGE);
-        std::env::set_var(STALE_AGE_ENV, "0.5");
-        assert_eq!(stale_run_age(), Duration::from_millis(500));
-        std::env::set_var(STALE_AGE_ENV, "-1");
-        assert_eq!(stale_run_age(), STALE_RUN_AGE);
-        std::env::remove_var(STALE_AGE_ENV);
+        assert_eq!(stale_age_from(None), STALE_RUN_AGE);
+        assert_eq!(stale_age_from(Some("0.5")), Duration::from_millis(500));
+        assert_eq!(stale_age_from(Some(" 0 ")), Duration::ZERO);
+        assert_eq!(stale_age_from(Some("-1")), STALE_RUN_AGE);
+        assert_eq!(stale_age_from(Some("soon")), STALE_RUN_AGE);
     }
 
     #[test]
