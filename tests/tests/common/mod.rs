@@ -96,6 +96,12 @@ pub fn wait_with_timeout(child: &mut Child, timeout: Duration) -> std::process::
     }
 }
 
+/// Whether the tests may ask for SCHED_FIFO (`--rt`); CI runs as root.
+pub fn is_root() -> bool {
+    // SAFETY: geteuid has no preconditions.
+    unsafe { libc::geteuid() == 0 }
+}
+
 pub fn pid_alive(pid: u32) -> bool {
     // SAFETY: signal 0 only checks for existence.
     let alive = unsafe { libc::kill(pid as i32, 0) } == 0;
