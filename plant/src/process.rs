@@ -342,9 +342,10 @@ impl PlantLoop {
         Ok(())
     }
 
-    /// Takes every queued torque; returns the newest the run's controller sent in answer to
-    /// the last state that is valid (clamped to the torque limits). Every other sample is
-    /// counted by reason and announced (the first, then at most one a second per reason).
+    /// Takes every queued torque; returns the newest valid one the run's controller sent in
+    /// answer to the last state (one beyond the torque limit is counted, and the actuators clamp
+    /// it). Every other sample is counted by reason and announced (the first, then at most one a
+    /// second per reason).
     fn fresh_torque(&mut self) -> anyhow::Result<Option<TorqueSample>> {
         let awaited = self.last_seq;
         let t_s = self.plant.time();
