@@ -100,6 +100,10 @@ fn answer_to(e: &EventSample, id: u64) -> Option<(String, i32)> {
     }
 }
 
+/// How long the publisher outlives the controller's answer (see [`run`]): above the VM's longest
+/// host stall (175 ms).
+const RECORD_GRACE: Duration = Duration::from_millis(250);
+
 pub fn run(args: &GainsArgs) -> anyhow::Result<i32> {
     let gains = gains_from(args)?;
     let run_id = run_id_of(&args.run)?;
@@ -125,6 +129,11 @@ pub fn run(args: &GainsArgs) -> anyhow::Result<i32> {
         })?;
         if let Some((message, exit_code)) = answer {
             println!("{message}");
+            // The supervisor records only gain sets whose publisher it can still look up
+            // (shared::ipc::provenance): keep ours a moment, for a supervisor a host stall
+            // held up, before it goes with this process.
+            std::thread::sleep(RECORD_GRACE);
+            drop(outlet);
             return Ok(exit_code);
         }
         let _ = events

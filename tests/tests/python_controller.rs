@@ -50,12 +50,18 @@ fn script() -> PathBuf {
 
 /// `--controller-cmd` for the Python example (paths quoted, as a shell would need them).
 fn controller_cmd() -> String {
-    format!("'{}' '{}'", python().display(), script().display())
+    controller_cmd_of(&script())
+}
+
+/// `--controller-cmd` for the Python script `script`.
+fn controller_cmd_of(script: &Path) -> String {
+    format!("'{}' '{}'", python().display(), script.display())
 }
 
 /// `tuner sim` with `tuner_args`, and `supervisor run --mode lockstep` with the Python
-/// controller and `supervisor_args`, both with `common`; returns both run folders.
+/// controller `script` and `supervisor_args`, both with `common`; returns both run folders.
 fn offline_and_python_lockstep(
+    script: &Path,
     name: &str,
     tuner_args: &[&str],
     supervisor_args: &[&str],
@@ -73,7 +79,7 @@ fn offline_and_python_lockstep(
         .concat(),
     );
     assert!(out.status.success(), "{}", text(&out));
-    let cmd = controller_cmd();
+    let cmd = controller_cmd_of(script);
     let lockstep = [
         "run",
         "--mode",
@@ -143,7 +149,7 @@ fn in_lockstep_the_python_controller_gives_the_trace_of_tuner_sim() {
         "--no-plots",
     ];
     let (_dirs, offline, stack) =
-        offline_and_python_lockstep("py-fixed", &[], &["--fixed"], &common_args);
+        offline_and_python_lockstep(&script(), "py-fixed", &[], &["--fixed"], &common_args);
     let rows = trace(&stack).rows().len();
     assert_eq!(rows, 3000);
     let equal = assert_traces_match(&offline, &stack);
@@ -170,7 +176,7 @@ fn in_lockstep_with_the_fuzzy_scheduler_the_python_controller_gives_the_trace_of
         "--no-plots",
     ];
     let (_dirs, offline, stack) =
-        offline_and_python_lockstep("py-fuzzy", &["--fuzzy"], &[], &common_args);
+        offline_and_python_lockstep(&script(), "py-fuzzy", &["--fuzzy"], &[], &common_args);
     assert_traces_match(&offline, &stack);
     assert_eq!(report(&stack)["scheduler"], "fuzzy");
     let k1: std::collections::BTreeSet<u64> = trace(&stack)
@@ -354,4 +360,57 @@ fn an_empty_or_unparsable_controller_command_exits_2_naming_the_flag() {
         );
         assert!(!dir.exists(), "{bad:?}: nothing is started");
     }
+}
+
+/// The run's own controller sends, before each right answer, a NaN torque, an answer to a state
+/// not yet sent, one to the previous state and a repeated seq (tests/python/). The plant
+/// refuses every one of them by its reason and takes the right answer: in lockstep the trace
+/// is still `tuner sim`'s.
+#[test]
+fn the_plant_refuses_each_wrong_sample_of_its_own_controller_by_reason_and_takes_the_right_one() {
+    let _serial = one_at_a_time();
+    let misbehaving = workspace().join("tests/python/misbehaving_controller.py");
+    let common_args = [
+        "--scenario",
+        "slalom",
+        "--duration",
+        "1",
+        "--gains",
+        "455,497,0.004,0.003",
+        "--no-plots",
+    ];
+    let (_dirs, offline, stack) =
+        offline_and_python_lockstep(&misbehaving, "py-wrong", &[], &["--fixed"], &common_args);
+    assert_traces_match(&offline, &stack);
+    let r = report(&stack);
+    assert_eq!(r["outcome"]["status"], "completed", "{r}");
+    assert_eq!(r["timing"]["failsafe_cycles"], 0, "{r}");
+    let states = r["cycles"].as_u64().unwrap();
+    assert_eq!(states, 1000);
+    let rejected = &r["rejected"]["plant"];
+    for (reason, count) in [
+        ("non_finite", states),
+        ("future_state", states),
+        ("stale_state", states - 1),
+        ("repeated_seq", states),
+        ("foreign", 0),
+        ("beyond_limits", 0),
+    ] {
+        assert_eq!(
+            rejected[reason].as_u64(),
+            Some(count),
+            "{reason}: {rejected}"
+        );
+    }
+    // trace.csv is what the plant took (it equals tuner sim's above); run.mcap's /torque is what
+    // the controller sent, but for what the plant refuses whatever the state: no NaN (a JSON
+    // null), no repeated seq.
+    let messages = mcap_messages(&stack);
+    let torque = &messages["/torque"];
+    assert!(torque.iter().all(|t| t["tau1"].as_f64().is_some()));
+    let seqs: Vec<u64> = torque.iter().map(|t| t["seq"].as_u64().unwrap()).collect();
+    assert!(
+        seqs.windows(2).all(|w| w[0] < w[1]),
+        "a repeated seq was recorded"
+    );
 }

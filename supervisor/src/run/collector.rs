@@ -114,6 +114,8 @@ pub struct Collector {
     pub progress: Progress,
     pub liveness: Liveness,
     pub children: ChildReports,
+    /// The publisher and seq of the last torque taken ([`Collector::on_torque`]).
+    last_torque: Option<(u128, u64)>,
 }
 
 impl Collector {
@@ -135,6 +137,7 @@ impl Collector {
                 last_torque_at: now,
             },
             children: ChildReports::default(),
+            last_torque: None,
         }
     }
 
@@ -166,12 +169,17 @@ impl Collector {
         scheduled
     }
 
-    /// Takes a torque of the run's controller. NaN never reaches a file: a non-finite torque,
-    /// which the plant refuses, is not recorded.
-    pub fn on_torque(&mut self, t: TorqueSample) {
-        if !t.tau.iter().all(|tau| tau.is_finite()) {
+    /// Takes a torque of the run's controller (`publisher`, its iceoryx2 id). What the plant
+    /// refuses whatever the state, a non-finite torque or a repeated seq, is not recorded: NaN
+    /// never reaches a file.
+    pub fn on_torque(&mut self, t: TorqueSample, publisher: u128) {
+        let repeated = self
+            .last_torque
+            .is_some_and(|(p, seq)| p == publisher && t.seq <= seq);
+        if repeated || !t.tau.iter().all(|tau| tau.is_finite()) {
             return;
         }
+        self.last_torque = Some((publisher, t.seq));
         self.recording.record(Record::Torque(t));
         let now = Instant::now();
         self.faults.on_torque(now, self.sim_time());

@@ -6,7 +6,7 @@ use crate::recorder::{Record, Recorder};
 use controller::{lyapunov, ControlOutput};
 use shared::contract::wire::{StateSample, TorqueSample};
 use shared::{GainSet, Metrics, MetricsAccumulator, Scenario, TraceRow};
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 
 pub struct Recording {
     recorder: Option<Recorder>,
@@ -58,11 +58,35 @@ impl Recording {
         self.recorder.take()
     }
 
-    /// Pairs each state with the torque that answered it, exactly as the offline loop does.
+    /// Pairs each state with the torque the plant took for it, exactly as the offline loop
+    /// pairs them: the newest answer to the state that was published after it and before the
+    /// next state. The plant looks for torque just before it publishes its next state, so an
+    /// answer sent later (late, or to an old state) is one it never took, and one sent before
+    /// the state existed answers nothing.
     pub fn trace_and_metrics(&self, scenario: &Scenario) -> (Vec<TraceRow>, Metrics) {
+        let next_publish = self
+            .states
+            .iter()
+            .skip(1)
+            .map(|s| s.publish_ns)
+            // Without a final state (the plant was killed) the last state's answer stands.
+            .chain(std::iter::once(
+                self.final_state.map_or(u64::MAX, |s| s.publish_ns),
+            ));
+        let window: HashMap<u64, (u64, u64)> = self
+            .states
+            .iter()
+            .zip(next_publish)
+            .map(|(s, next)| (s.seq, (s.publish_ns, next)))
+            .collect();
         let mut answer: BTreeMap<u64, &TorqueSample> = BTreeMap::new();
         for t in &self.torques {
-            answer.insert(t.state_seq, t);
+            let Some(&(from, to)) = window.get(&t.state_seq) else {
+                continue;
+            };
+            if (from..to).contains(&t.publish_ns) {
+                answer.insert(t.state_seq, t);
+            }
         }
         let mut metrics = MetricsAccumulator::for_scenario(scenario);
         let mut rows = Vec::with_capacity(self.states.len());

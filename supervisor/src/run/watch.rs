@@ -284,7 +284,7 @@ pub fn drain(ports: &SupervisorPorts, c: &mut Collector) -> anyhow::Result<()> {
         .torque
         .drain_judged(PublisherRule::controller(own), |t, origin| {
             if origin.trusted {
-                c.on_torque(t)
+                c.on_torque(t, origin.publisher)
             }
         })?;
     ports.events_in.drain(|e| c.on_event(e))?;
