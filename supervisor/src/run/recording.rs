@@ -58,34 +58,19 @@ impl Recording {
         self.recorder.take()
     }
 
-    /// Pairs each state with the torque the plant took for it, exactly as the offline loop
-    /// pairs them: the newest answer to the state that was published after it and before the
-    /// next state. The plant looks for torque just before it publishes its next state, so an
-    /// answer sent later (late, or to an old state) is one it never took, and one sent before
-    /// the state existed answers nothing.
+    /// Pairs each state with the controller's answer to it, exactly as the offline loop pairs
+    /// them: the first one sent after the state was (a controller that misbehaves may answer a
+    /// state before it exists, or again later; the plant never takes those).
     pub fn trace_and_metrics(&self, scenario: &Scenario) -> (Vec<TraceRow>, Metrics) {
-        let next_publish = self
-            .states
-            .iter()
-            .skip(1)
-            .map(|s| s.publish_ns)
-            // Without a final state (the plant was killed) the last state's answer stands.
-            .chain(std::iter::once(
-                self.final_state.map_or(u64::MAX, |s| s.publish_ns),
-            ));
-        let window: HashMap<u64, (u64, u64)> = self
-            .states
-            .iter()
-            .zip(next_publish)
-            .map(|(s, next)| (s.seq, (s.publish_ns, next)))
-            .collect();
+        let published: HashMap<u64, u64> =
+            self.states.iter().map(|s| (s.seq, s.publish_ns)).collect();
         let mut answer: BTreeMap<u64, &TorqueSample> = BTreeMap::new();
         for t in &self.torques {
-            let Some(&(from, to)) = window.get(&t.state_seq) else {
-                continue;
-            };
-            if (from..to).contains(&t.publish_ns) {
-                answer.insert(t.state_seq, t);
+            if published
+                .get(&t.state_seq)
+                .is_some_and(|&state_ns| t.publish_ns >= state_ns)
+            {
+                answer.entry(t.state_seq).or_insert(t);
             }
         }
         let mut metrics = MetricsAccumulator::for_scenario(scenario);
