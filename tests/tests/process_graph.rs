@@ -227,12 +227,8 @@ fn lockstep_with_the_fuzzy_scheduler_equals_the_offline_fuzzy_run() {
     );
     assert_eq!(report(&stack)["scheduler"], "fuzzy");
     // The gains really change from cycle to cycle.
-    let k1: std::collections::BTreeSet<u64> = trace(&stack)
-        .column("k1")
-        .iter()
-        .map(|k| k.to_bits())
-        .collect();
-    assert!(k1.len() > 100, "{} distinct k1 values", k1.len());
+    let k1 = distinct_k1(&stack);
+    assert!(k1 > 100, "{k1} distinct k1 values");
 }
 
 #[test]
@@ -695,21 +691,7 @@ fn with_rt_the_loops_take_no_page_fault() {
         return;
     }
     let (_tmp, dir) = out_dir("rt-faults");
-    let out = run(
-        "supervisor",
-        &[
-            "run",
-            "--rt",
-            "--fixed",
-            "--scenario",
-            "slalom",
-            "--duration",
-            "3",
-            "--no-plots",
-            "--out",
-            dir.to_str().unwrap(),
-        ],
-    );
+    let out = run("supervisor", &fixed_slalom_run("3", &dir, &["--rt"]));
     assert!(out.status.success(), "{}", text(&out));
     let r = report(&dir);
     assert_eq!(r["timing"]["realtime"]["mlockall"], true, "{r}");

@@ -179,12 +179,8 @@ fn in_lockstep_with_the_fuzzy_scheduler_the_python_controller_gives_the_trace_of
         offline_and_python_lockstep(&script(), "py-fuzzy", &["--fuzzy"], &[], &common_args);
     assert_traces_match(&offline, &stack);
     assert_eq!(report(&stack)["scheduler"], "fuzzy");
-    let k1: std::collections::BTreeSet<u64> = trace(&stack)
-        .column("k1")
-        .iter()
-        .map(|k| k.to_bits())
-        .collect();
-    assert!(k1.len() > 100, "{} distinct k1 values", k1.len());
+    let k1 = distinct_k1(&stack);
+    assert!(k1 > 100, "{k1} distinct k1 values");
 }
 
 /// Realtime at 1 kHz: the run completes with the Python controller's latency in report.json,
@@ -198,21 +194,16 @@ fn in_realtime_the_python_controller_keeps_up_and_takes_gain_handovers() {
         .into_iter()
         .map(|controller| {
             let (tmp, dir) = out_dir("py-realtime");
-            let mut args = vec![
-                "run",
-                "--fixed",
-                "--scenario",
-                "slalom",
-                "--duration",
-                "4",
-                "--no-plots",
-                "--out",
-                dir.to_str().unwrap(),
-            ];
-            if let Some(c) = controller {
-                args.extend(["--controller-cmd", c]);
+            // With SCHED_FIFO (as root) both controllers get their CPU when a state comes;
+            // without it the count compares the two-core VM's scheduling noise in two runs.
+            let mut extra = vec![];
+            if is_root() {
+                extra.push("--rt");
             }
-            let mut child = spawn("supervisor", &args);
+            if let Some(c) = controller {
+                extra.extend(["--controller-cmd", c]);
+            }
+            let mut child = spawn("supervisor", &fixed_slalom_run("4", &dir, &extra));
             wait_for_file(&dir.join("run.json"), Duration::from_secs(20));
             std::thread::sleep(Duration::from_millis(1500));
             let handover = |gains: &[&str]| {
@@ -230,7 +221,13 @@ fn in_realtime_the_python_controller_keeps_up_and_takes_gain_handovers() {
             (tmp, dir, applied, refused)
         })
         .collect();
-    let rust_rows = trace(&runs[0].1).rows().len();
+    // The share of the plant's states each controller answered: a run's state count itself
+    // moves with the plant's deadline misses, which are not the controller's.
+    let answered = |dir: &Path| {
+        let states = mcap_messages(dir)["/state"].len();
+        (trace(dir).rows().len() as f64 / states as f64, states)
+    };
+    let (rust_share, rust_states) = answered(&runs[0].1);
     let (_, dir, applied, refused) = &runs[1];
     assert!(applied.status.success(), "{}", text(applied));
     assert!(!refused.status.success(), "{}", text(refused));
@@ -253,10 +250,10 @@ fn in_realtime_the_python_controller_keeps_up_and_takes_gain_handovers() {
             .unwrap()
             > 0.0
     );
-    let rows = trace(dir).rows().len();
+    let (share, states) = answered(dir);
     assert!(
-        rows as f64 >= 0.95 * rust_rows as f64,
-        "python answered {rows} states, ours {rust_rows}"
+        share >= 0.95 * rust_share,
+        "python answered {share:.3} of {states} states, ours {rust_share:.3} of {rust_states}"
     );
     let k1 = trace(dir).column("k1");
     assert!(k1.contains(&400.0), "the handed-over set is in the trace");
@@ -273,21 +270,11 @@ fn a_killed_python_controller_is_restarted_like_ours() {
     let cmd = controller_cmd();
     let out = run(
         "supervisor",
-        &[
-            "run",
-            "--fixed",
-            "--scenario",
-            "slalom",
-            "--duration",
+        &fixed_slalom_run(
             "4",
-            "--no-plots",
-            "--faults",
-            plan.to_str().unwrap(),
-            "--controller-cmd",
-            &cmd,
-            "--out",
-            dir.to_str().unwrap(),
-        ],
+            &dir,
+            &["--faults", plan.to_str().unwrap(), "--controller-cmd", &cmd],
+        ),
     );
     assert!(out.status.success(), "{}", text(&out));
     let r = report(&dir);
@@ -339,18 +326,7 @@ fn an_empty_or_unparsable_controller_command_exits_2_naming_the_flag() {
         let (_tmp, dir) = out_dir("py-bad-cmd");
         let out = run(
             "supervisor",
-            &[
-                "run",
-                "--fixed",
-                "--scenario",
-                "slalom",
-                "--duration",
-                "1",
-                "--controller-cmd",
-                bad,
-                "--out",
-                dir.to_str().unwrap(),
-            ],
+            &fixed_slalom_run("1", &dir, &["--controller-cmd", bad]),
         );
         assert_eq!(out.status.code(), Some(2), "{bad:?}: {}", text(&out));
         assert!(

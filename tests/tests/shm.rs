@@ -38,19 +38,7 @@ fn wait_gone(pid: u32) {
 /// A short lockstep run into `dir`, with `env` set.
 fn short_run(dir: &Path, env: &[(&str, &str)]) -> std::process::Output {
     command("supervisor")
-        .args([
-            "run",
-            "--fixed",
-            "--mode",
-            "lockstep",
-            "--scenario",
-            "slalom",
-            "--duration",
-            "0.5",
-            "--no-plots",
-            "--out",
-            dir.to_str().unwrap(),
-        ])
+        .args(fixed_slalom_run("0.5", dir, &["--mode", "lockstep"]))
         .envs(env.iter().copied())
         .output()
         .expect("supervisor runs")

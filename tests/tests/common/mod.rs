@@ -96,6 +96,15 @@ pub fn wait_with_timeout(child: &mut Child, timeout: Duration) -> std::process::
     }
 }
 
+/// How many distinct k1 values a run folder's trace.csv holds: more than a few means the fuzzy
+/// scheduler really changed the gains from cycle to cycle.
+pub fn distinct_k1(dir: &Path) -> usize {
+    let trace = or_panic(Trace::read(dir));
+    let k1: std::collections::BTreeSet<u64> =
+        trace.column("k1").iter().map(|k| k.to_bits()).collect();
+    k1.len()
+}
+
 /// Whether the tests may ask for SCHED_FIFO (`--rt`); CI runs as root.
 pub fn is_root() -> bool {
     // SAFETY: geteuid has no preconditions.
@@ -210,7 +219,7 @@ pub fn run_with_fault_plan(plan: &str, duration: &str) -> (tempfile::TempDir, Pa
 
 /// The arguments of `supervisor run --fixed --scenario slalom --duration <duration> --no-plots
 /// --out <dir>`, then `extra`.
-fn fixed_slalom_run<'a>(duration: &'a str, dir: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+pub fn fixed_slalom_run<'a>(duration: &'a str, dir: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
     let mut args = vec![
         "run",
         "--fixed",
