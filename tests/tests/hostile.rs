@@ -75,8 +75,21 @@ fn iae_from(dir: &std::path::Path, column: &str, from_s: f64) -> f64 {
 #[test]
 fn a_stray_publisher_changes_nothing_and_every_sample_it_sends_is_counted() {
     let _one_at_a_time = serial();
-    let (clean, _, clean_dir, _tmp_clean) = slalom_run("clean", "realtime", None);
-    let (r, sent, dir, _tmp) = slalom_run("hostile", "realtime", Some("all"));
+    // The host stalls this VM now and then (80-175 ms, hundreds of missed deadlines even with
+    // --rt), which moves the steady-state IAE of both runs by tens of percent: such a sitting
+    // says nothing about the stranger, so the pair is run again, up to three times.
+    let mut pair = None;
+    for _ in 0..3 {
+        let clean = slalom_run("clean", "realtime", None);
+        let hostile = slalom_run("hostile", "realtime", Some("all"));
+        let misses = |r: &serde_json::Value| r["timing"]["deadline_misses"].as_u64().unwrap();
+        let quiet = misses(&clean.0) < 100 && misses(&hostile.0) < 100;
+        pair = Some((clean, hostile));
+        if quiet {
+            break;
+        }
+    }
+    let ((clean, _, clean_dir, _tmp_clean), (r, sent, dir, _tmp)) = pair.unwrap();
     let sent = sent.unwrap();
     let torques = sent["torques"].as_u64().unwrap();
     let sets = sent["gain_sets"].as_u64().unwrap();

@@ -92,9 +92,12 @@ pub struct RunInfo {
 }
 
 impl RunInfo {
+    /// Written whole or not at all (a sibling file renamed over it): tools and tests wait for
+    /// run.json to appear and read it at once, and a restart rewrites it mid-run.
     pub fn write(&self, path: &Path) -> anyhow::Result<()> {
-        std::fs::write(path, serde_json::to_string_pretty(self)? + "\n")
-            .with_context(|| format!("cannot write {}", path.display()))
+        let partial = path.with_extension("json.partial");
+        std::fs::write(&partial, serde_json::to_string_pretty(self)? + "\n")?;
+        std::fs::rename(&partial, path).with_context(|| format!("cannot write {}", path.display()))
     }
 }
 
