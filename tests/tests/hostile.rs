@@ -115,8 +115,12 @@ fn a_stray_publisher_changes_nothing_and_every_sample_it_sends_is_counted() {
             iae_from(&dir, column, 0.5),
             iae_from(&clean_dir, column, 0.5),
         );
+        // Before the gate, the stranger's actuated (1, 0) doubled the whole run's IAE, which is
+        // 50-80x this steady-state part, and settling took 2.16 s instead of 0.014 s. A noisy sitting moves it up to 3x either
+        // way (CI saw 647 and 516 misses, the stranger's run at a third of the clean one's),
+        // so the bound is one-sided and wide.
         assert!(
-            (h - c).abs() <= 0.1 * c,
+            h <= 4.0 * c,
             "IAE of {column} after 0.5 s: {h} with the stranger, {c} without (deadline misses {} and {}, stale answers {} and {})",
             r["timing"]["deadline_misses"],
             clean["timing"]["deadline_misses"],
