@@ -126,7 +126,7 @@ impl Controller {
     pub fn compute(&mut self, step: u64, state: &RobotState) -> ControlOutput {
         let t = step as f64 * self.dt;
         let v = state.v;
-        let v_d = self.reference.value(t);
+        let (v_d, v_d_dot) = self.reference.value_and_derivative(t);
         let e = velocity_error(v_d, v);
         let k = self.gains.k();
         if let Some((step0, e0)) = self.previous {
@@ -139,7 +139,6 @@ impl Controller {
             self.macro_variable.integral[1] += (k_old[1] - k[1]) * e[1];
         }
         let sigma = self.macro_variable.sigma(k, e);
-        let v_d_dot = self.reference.derivative(t);
         let tau = match self.law {
             LawKind::Sc => {
                 let dynamics = Dynamics::at(&self.params, Steering::new(state.q[3]), v[1]);

@@ -104,33 +104,66 @@ impl LanePeriod {
     }
 }
 
+/// What a period integrates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Integrated {
+    /// The whole state, as [`integrate_zoh`](crate::integrate_zoh).
+    Everything,
+    /// ψ and V only: the pose (x, y, θ) and the wheel angle φ feed nothing back (eq. 1's q̇ =
+    /// S(q)V: no rate depends on them), so a run that records no trace need not integrate
+    /// them. ψ and V come out bit for bit as with [`Integrated::Everything`]; x, y, θ and φ
+    /// keep their values from the period's start.
+    SteeringAndVelocities,
+}
+
 /// One control period of every lane: `states` goes from t0 to t0 + h, as
 /// [`integrate_zoh`](crate::integrate_zoh) takes each lane's state.
-pub fn integrate_zoh_lanes(c: &LaneConstants, states: &mut LaneStates, period: &LanePeriod) {
+pub fn integrate_zoh_lanes(
+    c: &LaneConstants,
+    states: &mut LaneStates,
+    period: &LanePeriod,
+    what: Integrated,
+) {
+    match what {
+        Integrated::Everything => dispatch::<true>(c, states, period),
+        Integrated::SteeringAndVelocities => dispatch::<false>(c, states, period),
+    }
+}
+
+#[inline(always)]
+fn dispatch<const POSE: bool>(c: &LaneConstants, states: &mut LaneStates, period: &LanePeriod) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU supports AVX-512F, checked just above.
-            return unsafe { integrate_avx512(c, states, period) };
+            return unsafe { integrate_avx512::<POSE>(c, states, period) };
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2, checked just above.
-            return unsafe { integrate_avx2(c, states, period) };
+            return unsafe { integrate_avx2::<POSE>(c, states, period) };
         }
     }
-    integrate(c, states, period)
+    integrate::<POSE>(c, states, period)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn integrate_avx512(c: &LaneConstants, states: &mut LaneStates, period: &LanePeriod) {
-    integrate(c, states, period)
+fn integrate_avx512<const POSE: bool>(
+    c: &LaneConstants,
+    states: &mut LaneStates,
+    period: &LanePeriod,
+) {
+    integrate::<POSE>(c, states, period)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn integrate_avx2(c: &LaneConstants, states: &mut LaneStates, period: &LanePeriod) {
-    integrate(c, states, period)
+fn integrate_avx2<const POSE: bool>(
+    c: &LaneConstants,
+    states: &mut LaneStates,
+    period: &LanePeriod,
+) {
+    integrate::<POSE>(c, states, period)
 }
 
 /// θ or ψ of each lane at the period's start, with its sine and cosine ([`Angle`]).
@@ -154,6 +187,16 @@ impl LaneAngles {
             (a.sin[i], a.cos[i]) = value[i].sin_cos();
         }
         a
+    }
+
+    /// Stands for θ when the pose is not integrated.
+    #[inline(always)]
+    fn unused() -> Self {
+        LaneAngles {
+            value: [0.0; LANES],
+            sin: [0.0; LANES],
+            cos: [1.0; LANES],
+        }
     }
 
     /// [`Angle::sin_cos_near`] of each lane: the series in vector form while every lane is
@@ -185,10 +228,15 @@ impl LaneAngles {
     }
 }
 
-/// The RK4 substeps of [`integrate_zoh`](crate::integrate_zoh), lane-wise.
+/// The RK4 substeps of [`integrate_zoh`](crate::integrate_zoh), lane-wise; without `POSE`,
+/// those of ψ and V alone ([`Integrated::SteeringAndVelocities`]).
 #[inline(always)]
-fn integrate(c: &LaneConstants, states: &mut LaneStates, period: &LanePeriod) {
-    let theta = LaneAngles::new(&states.q[2]);
+fn integrate<const POSE: bool>(c: &LaneConstants, states: &mut LaneStates, period: &LanePeriod) {
+    let theta = if POSE {
+        LaneAngles::new(&states.q[2])
+    } else {
+        LaneAngles::unused()
+    };
     let psi = LaneAngles::new(&states.q[3]);
     let mut hs = [0.0; LANES];
     let mut half = [0.0; LANES];
@@ -200,18 +248,21 @@ fn integrate(c: &LaneConstants, states: &mut LaneStates, period: &LanePeriod) {
     }
     let mut s = *states;
     for [d_t, d_mid, d_end] in &period.d {
-        let f = |x: &LaneStates, d: &[Lanes; 2]| derivative(c, &theta, &psi, x, &period.tau, d);
+        let f =
+            |x: &LaneStates, d: &[Lanes; 2]| derivative::<POSE>(c, &theta, &psi, x, &period.tau, d);
         let k1 = f(&s, d_t);
-        let k2 = f(&axpy(&s, &half, &k1), d_mid);
-        let k3 = f(&axpy(&s, &half, &k2), d_mid);
-        let k4 = f(&axpy(&s, &hs, &k3), d_end);
+        let k2 = f(&axpy::<POSE>(&s, &half, &k1), d_mid);
+        let k3 = f(&axpy::<POSE>(&s, &half, &k2), d_mid);
+        let k4 = f(&axpy::<POSE>(&s, &hs, &k3), d_end);
         let combine = |x: &mut Lanes, k1: &Lanes, k2: &Lanes, k3: &Lanes, k4: &Lanes| {
             for i in 0..LANES {
                 x[i] += (k1[i] + k2[i] * 2.0 + k3[i] * 2.0 + k4[i]) * sixth[i];
             }
         };
         for j in 0..5 {
-            combine(&mut s.q[j], &k1.q[j], &k2.q[j], &k3.q[j], &k4.q[j]);
+            if POSE || j == 3 {
+                combine(&mut s.q[j], &k1.q[j], &k2.q[j], &k3.q[j], &k4.q[j]);
+            }
         }
         for j in 0..2 {
             combine(&mut s.v[j], &k1.v[j], &k2.v[j], &k3.v[j], &k4.v[j]);
@@ -220,26 +271,31 @@ fn integrate(c: &LaneConstants, states: &mut LaneStates, period: &LanePeriod) {
     *states = s;
 }
 
-/// s + h·k.
+/// s + h·k (of ψ and V alone without `POSE`).
 #[inline(always)]
-fn axpy(s: &LaneStates, h: &Lanes, k: &LaneStates) -> LaneStates {
+fn axpy<const POSE: bool>(s: &LaneStates, h: &Lanes, k: &LaneStates) -> LaneStates {
+    // Indexed loops: a chain of the q and v iterators kept the compiler from vectorising.
     let mut out = *s;
-    for (o, k) in out
-        .q
-        .iter_mut()
-        .chain(out.v.iter_mut())
-        .zip(k.q.iter().chain(&k.v))
-    {
+    for j in 0..5 {
+        if !(POSE || j == 3) {
+            continue;
+        }
         for i in 0..LANES {
-            o[i] += k[i] * h[i];
+            out.q[j][i] += k.q[j][i] * h[i];
+        }
+    }
+    for j in 0..2 {
+        for i in 0..LANES {
+            out.v[j][i] += k.v[j][i] * h[i];
         }
     }
     out
 }
 
 /// q̇ = S(q)V and V̇ = M⁻¹(Nτ − V_mV) + d (eq. 1, 13, 14), as `derivative_near` in model.rs.
+/// Without `POSE`, the rates of x, y, θ and φ are left at zero.
 #[inline(always)]
-fn derivative(
+fn derivative<const POSE: bool>(
     c: &LaneConstants,
     theta: &LaneAngles,
     psi: &LaneAngles,
@@ -248,7 +304,11 @@ fn derivative(
     d: &[Lanes; 2],
 ) -> LaneStates {
     let (sin_psi, cos_psi) = psi.sin_cos_near(&s.q[3]);
-    let (sin_theta, cos_theta) = theta.sin_cos_near(&s.q[2]);
+    let (sin_theta, cos_theta) = if POSE {
+        theta.sin_cos_near(&s.q[2])
+    } else {
+        ([0.0; LANES], [0.0; LANES])
+    };
     let mut k = LaneStates::default();
     for i in 0..LANES {
         let sec = 1.0 / cos_psi[i];
@@ -270,11 +330,13 @@ fn derivative(
         let det = m11 * m22 - m12 * m12;
         k.v[0][i] = (m22 * rhs0 - m12 * rhs1) / det + d[0][i];
         k.v[1][i] = (m11 * rhs1 - m12 * rhs0) / det + d[1][i];
-        k.q[0][i] = v * cos_theta[i];
-        k.q[1][i] = v * sin_theta[i];
-        k.q[2][i] = v * tan * c.inv_d[i];
         k.q[3][i] = psi_dot;
-        k.q[4][i] = v * c.inv_a[i];
+        if POSE {
+            k.q[0][i] = v * cos_theta[i];
+            k.q[1][i] = v * sin_theta[i];
+            k.q[2][i] = v * tan * c.inv_d[i];
+            k.q[4][i] = v * c.inv_a[i];
+        }
     }
     k
 }
@@ -324,11 +386,31 @@ mod tests {
             period.set(lane, tau, h);
             period.set_disturbances(lane, &zoh_stage_disturbances(t0, h, dist));
         }
-        for integrator in [integrate_zoh_lanes, integrate] {
+        let everything = |c: &LaneConstants, s: &mut LaneStates, p: &LanePeriod| {
+            integrate_zoh_lanes(c, s, p, Integrated::Everything)
+        };
+        for integrator in [everything, integrate::<true>] {
             let mut s = states;
             integrator(&c, &mut s, &period);
             for (lane, e) in expected.iter().enumerate() {
                 assert_eq!(bits(&s.get(lane)), bits(e), "lane {lane}");
+            }
+        }
+        // Without the pose, ψ and V are the same bits and the pose stays where it was.
+        let mut s = states;
+        integrate_zoh_lanes(&c, &mut s, &period, Integrated::SteeringAndVelocities);
+        for (lane, e) in expected.iter().enumerate() {
+            let (got, start) = (s.get(lane), states.get(lane));
+            assert_eq!(
+                format!("{:?}", (got.q[3], got.v)),
+                format!("{:?}", (e.q[3], e.v))
+            );
+            for j in [0, 1, 2, 4] {
+                assert_eq!(
+                    got.q[j].to_bits(),
+                    start.q[j].to_bits(),
+                    "lane {lane}, q[{j}]"
+                );
             }
         }
     }

@@ -13,7 +13,9 @@
 //!
 //! Any setup may be batched, none falls back to a separate path: the runs may differ in
 //! scenario (plant parameters, period, horizon, disturbances, faults, initial state), law, gains
-//! and schedule. Only the plant is in lanes, so the batch saves on the plant alone: the law
+//! and schedule. A period with no tracing lane integrates ψ and V alone
+//! ([`Integrated::SteeringAndVelocities`]: the pose feeds nothing back). Only the plant is in
+//! lanes, so the batch saves on the plant alone: the law
 //! (`sc-discrete`'s Newton iterations on the RK4 map included) and the fuzzy scheduler cost what
 //! they cost in the scalar loop. Process faults are ignored, as
 //! [`simulate`](crate::simulate) ignores them.
@@ -21,7 +23,7 @@
 //! Single-threaded: a caller with many setups parallelises over chunks of them.
 
 use crate::simulation::{ClosedLoop, Continue, SimulationRun, SimulationSetup};
-use plant::lanes::{integrate_zoh_lanes, LaneConstants, LanePeriod, LaneStates, LANES};
+use plant::lanes::{integrate_zoh_lanes, Integrated, LaneConstants, LanePeriod, LaneStates, LANES};
 use plant::ModelConstants;
 use shared::{FieldError, MetricsAccumulator};
 
@@ -102,7 +104,17 @@ pub fn simulate_batch_while(
         // and the last runs are few, the scalar integrator (the same bits) is cheaper.
         let vector = running > SCALAR_BELOW;
         if vector {
-            integrate_zoh_lanes(&constants, &mut states, &period);
+            // The pose feeds nothing back: only a trace needs it.
+            let tracing = lanes
+                .iter()
+                .zip(active)
+                .any(|(slot, a)| a && slot.as_ref().is_some_and(|(_, run)| run.records_trace()));
+            let what = if tracing {
+                Integrated::Everything
+            } else {
+                Integrated::SteeringAndVelocities
+            };
+            integrate_zoh_lanes(&constants, &mut states, &period, what);
         }
         for (lane, slot) in lanes.iter_mut().enumerate() {
             if let (true, Some((i, run))) = (active[lane], slot) {

@@ -139,6 +139,10 @@ impl<'s> ClosedLoop<'s> {
         })
     }
 
+    pub(crate) fn records_trace(&self) -> bool {
+        self.setup.record_trace
+    }
+
     /// The current cycle up to the plant's step: the torque to command over the period, or
     /// `None` once the run has ended (horizon reached, or stopped).
     #[inline]

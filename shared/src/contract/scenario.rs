@@ -69,6 +69,25 @@ impl Signal {
         }
     }
 
+    /// [`value`](Self::value) and [`derivative`](Self::derivative) at t, from one `sin_cos`
+    /// of ωt + φ: the same bits as the two calls (glibc's sincos is its sin and its cos), at
+    /// one libm call instead of two in the law's every period.
+    #[inline]
+    pub fn value_and_derivative(&self, t: f64) -> (f64, f64) {
+        match *self {
+            Signal::Constant { value } => (value, 0.0),
+            Signal::Cosine {
+                amplitude,
+                omega,
+                phase,
+                offset,
+            } => {
+                let (sin, cos) = (omega * t + phase).sin_cos();
+                (offset + amplitude * cos, -amplitude * omega * sin)
+            }
+        }
+    }
+
     /// The size of the signal, used for the 2 % settling band and the fuzzy input scale.
     pub fn scale(&self) -> f64 {
         match *self {
@@ -121,6 +140,14 @@ impl Reference {
     #[inline]
     pub fn derivative(&self, t: f64) -> [f64; 2] {
         [self.v.derivative(t), self.psi_dot.derivative(t)]
+    }
+
+    /// V_d and V̇_d at t ([`Signal::value_and_derivative`]).
+    #[inline]
+    pub fn value_and_derivative(&self, t: f64) -> ([f64; 2], [f64; 2]) {
+        let (v, v_dot) = self.v.value_and_derivative(t);
+        let (psi_dot, psi_ddot) = self.psi_dot.value_and_derivative(t);
+        ([v, psi_dot], [v_dot, psi_ddot])
     }
 
     pub fn scale(&self) -> [f64; 2] {
@@ -451,6 +478,18 @@ mod tests {
         let paper = Scenario::resolve("paper").unwrap();
         assert_eq!(paper.duration_s, 1.4);
         assert_eq!(paper.reference.value(1.0), [1.0, 1.0]);
+        for k in 0..20_000 {
+            let t = k as f64 * 1e-3 + 0.000_37 * (k % 7) as f64;
+            let both = slalom.reference.value_and_derivative(t);
+            assert_eq!(
+                format!("{both:?}"),
+                format!(
+                    "{:?}",
+                    (slalom.reference.value(t), slalom.reference.derivative(t))
+                ),
+                "t = {t}"
+            );
+        }
         let paper_d = Scenario::resolve("paper-disturbed").unwrap();
         assert_eq!(paper_d.disturbance.len(), 1);
         for (name, _) in BUILTIN_SCENARIOS {
