@@ -1,7 +1,7 @@
 //! The control laws: the paper's synergetic law (eq. 27) sampled at h, its exact discrete
 //! counterpart, and the PI and sliding-mode baselines. Pure functions of plain data.
 
-use plant::{integrate_zoh, Dynamics, RobotParameters, RobotState, Steering};
+use plant::{integrate_zoh, Angle, Dynamics, RobotParameters, RobotState, Steering};
 pub use shared::contract::gains::validate_gains;
 pub use shared::{ControlOutput, LawKind};
 use shared::{FieldError, GainSet, Reference, Scenario};
@@ -76,6 +76,8 @@ pub struct Controller {
     /// Step and error of the previous period: the integral advances by the periods that really
     /// passed, so a controller that skips stale states in realtime mode still integrates right.
     previous: Option<(u64, [f64; 2])>,
+    /// The measured ψ with the sine and cosine the last period's law took of it.
+    psi: Option<Angle>,
 }
 
 impl Controller {
@@ -91,6 +93,7 @@ impl Controller {
             macro_variable: MacroVariable::default(),
             pending_bumpless: None,
             previous: None,
+            psi: None,
             reference_scale: [
                 if scale[0] > 0.0 { scale[0] } else { 1.0 },
                 if scale[1] > 0.0 { scale[1] } else { 1.0 },
@@ -122,8 +125,24 @@ impl Controller {
         Ok(())
     }
 
+    /// The measured ψ of the last [`compute`](Self::compute), with the sine and cosine its law
+    /// took of it (`sc` and `smc`; `None` for the others). A caller integrating the plant from
+    /// the same ψ may take them instead of asking libm again: they are its bits.
+    pub fn steering_angle(&self) -> Option<Angle> {
+        self.psi
+    }
+
+    /// [`Steering`] at the measured ψ, kept for [`steering_angle`](Self::steering_angle).
+    #[inline]
+    fn steering(&mut self, psi: f64) -> Steering {
+        let angle = Angle::new(psi);
+        self.psi = Some(angle);
+        Steering::from_sin_cos(angle.sin, angle.cos)
+    }
+
     /// One period at step k (t = k·h) from the measured state.
     pub fn compute(&mut self, step: u64, state: &RobotState) -> ControlOutput {
+        self.psi = None;
         let t = step as f64 * self.dt;
         let v = state.v;
         let (v_d, v_d_dot) = self.reference.value_and_derivative(t);
@@ -141,7 +160,8 @@ impl Controller {
         let sigma = self.macro_variable.sigma(k, e);
         let tau = match self.law {
             LawKind::Sc => {
-                let dynamics = Dynamics::at(&self.params, Steering::new(state.q[3]), v[1]);
+                let steering = self.steering(state.q[3]);
+                let dynamics = Dynamics::at(&self.params, steering, v[1]);
                 synergetic_law(&dynamics, v, e, sigma, v_d_dot, &self.gains)
             }
             LawKind::ScDiscrete => self.discrete_synergetic(step, state, e, sigma),
@@ -168,7 +188,8 @@ impl Controller {
                     v_d_dot[0] + (e[0] + eta[0] * sign(sigma[0])) / k[0],
                     v_d_dot[1] + (e[1] + eta[1] * sign(sigma[1])) / k[1],
                 ];
-                Dynamics::at(&self.params, Steering::new(state.q[3]), v[1]).torque_for(accel, v)
+                let steering = self.steering(state.q[3]);
+                Dynamics::at(&self.params, steering, v[1]).torque_for(accel, v)
             }
         };
         self.previous = Some((step, e));

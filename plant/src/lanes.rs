@@ -83,6 +83,9 @@ pub struct LanePeriod {
     pub h: Lanes,
     /// `d[j][s][i]`: substep j, stage time s (t_j, t_j + h_s/2, t_j + h_s), channel i.
     pub d: [[[Lanes; 2]; 3]; SUBSTEPS],
+    /// ψ with its sine and cosine where the caller has them already (the law's, taken from
+    /// the same state): a lane whose ψ has these very bits takes them instead of libm's.
+    pub steering: [Option<Angle>; LANES],
 }
 
 impl LanePeriod {
@@ -91,6 +94,11 @@ impl LanePeriod {
         self.tau[0][lane] = tau[0];
         self.tau[1][lane] = tau[1];
         self.h[lane] = h;
+    }
+
+    /// Lane `lane`'s ψ with its sine and cosine, if known ([`LanePeriod::steering`]).
+    pub fn set_steering(&mut self, lane: usize, steering: Option<Angle>) {
+        self.steering[lane] = steering;
     }
 
     /// Lane `lane`'s disturbances at the stage times.
@@ -189,6 +197,24 @@ impl LaneAngles {
         a
     }
 
+    /// As [`new`](Self::new), but a lane whose angle has the bits of its `given` one takes the
+    /// given sine and cosine: the same bits as libm's, without the call.
+    #[inline(always)]
+    fn given_or_new(value: &Lanes, given: &[Option<Angle>; LANES]) -> Self {
+        let mut a = LaneAngles {
+            value: *value,
+            sin: [0.0; LANES],
+            cos: [0.0; LANES],
+        };
+        for i in 0..LANES {
+            (a.sin[i], a.cos[i]) = match given[i] {
+                Some(g) if g.value.to_bits() == value[i].to_bits() => (g.sin, g.cos),
+                _ => value[i].sin_cos(),
+            };
+        }
+        a
+    }
+
     /// Stands for θ when the pose is not integrated.
     #[inline(always)]
     fn unused() -> Self {
@@ -237,7 +263,7 @@ fn integrate<const POSE: bool>(c: &LaneConstants, states: &mut LaneStates, perio
     } else {
         LaneAngles::unused()
     };
-    let psi = LaneAngles::new(&states.q[3]);
+    let psi = LaneAngles::given_or_new(&states.q[3], &period.steering);
     let mut hs = [0.0; LANES];
     let mut half = [0.0; LANES];
     let mut sixth = [0.0; LANES];
@@ -386,6 +412,12 @@ mod tests {
             period.set(lane, tau, h);
             period.set_disturbances(lane, &zoh_stage_disturbances(t0, h, dist));
         }
+        // Lanes 0-3 are given their ψ's sine and cosine, lane 6 those of another angle (which
+        // it must not take).
+        for lane in 0..4 {
+            period.set_steering(lane, Some(Angle::new(states.q[3][lane])));
+        }
+        period.set_steering(6, Some(Angle::new(states.q[3][6] + 1e-9)));
         let everything = |c: &LaneConstants, s: &mut LaneStates, p: &LanePeriod| {
             integrate_zoh_lanes(c, s, p, Integrated::Everything)
         };

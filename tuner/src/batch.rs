@@ -82,6 +82,8 @@ pub fn simulate_batch_while(
                         let plant = &run.plant;
                         states.set(lane, &plant.state());
                         period.set(lane, applied, plant.dt());
+                        // The law's sine and cosine of ψ, if it measured the true ψ.
+                        period.set_steering(lane, run.steering_angle());
                         if disturbed[lane] {
                             period.set_disturbances(lane, &plant.stage_disturbances());
                         }

@@ -139,6 +139,11 @@ impl<'s> ClosedLoop<'s> {
         })
     }
 
+    /// The law's ψ of this cycle with its sine and cosine ([`Controller::steering_angle`]).
+    pub(crate) fn steering_angle(&self) -> Option<plant::Angle> {
+        self.controller.steering_angle()
+    }
+
     pub(crate) fn records_trace(&self) -> bool {
         self.setup.record_trace
     }
