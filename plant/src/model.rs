@@ -432,6 +432,11 @@ pub fn zoh_stage_disturbances(
 #[inline]
 pub fn distance_to_singularity(psi: f64) -> f64 {
     use std::f64::consts::{FRAC_PI_2, PI};
+    // Where the robot steers (|ψ| < π/2, the nearest singularity ±π/2), without the fmod that
+    // the general case needs: it cost 1.5 % of a batched period.
+    if psi.abs() < FRAC_PI_2 {
+        return FRAC_PI_2 - psi.abs();
+    }
     let r = (psi - FRAC_PI_2).rem_euclid(PI);
     r.min(PI - r)
 }
@@ -501,6 +506,18 @@ mod tests {
         assert!(distance_to_singularity(FRAC_PI_2) < 1e-15);
         assert!(distance_to_singularity(-FRAC_PI_2 - 0.01) < 0.0100001);
         assert!((distance_to_singularity(3.0 * FRAC_PI_2 - 0.2) - 0.2).abs() < 1e-12);
+        // The fast path and the general one agree on either side of ±π/2.
+        for k in 0..=2000 {
+            let psi = -4.0 + k as f64 * 0.004;
+            let general = {
+                let r = (psi - FRAC_PI_2).rem_euclid(std::f64::consts::PI);
+                r.min(std::f64::consts::PI - r)
+            };
+            assert!(
+                (distance_to_singularity(psi) - general).abs() < 1e-15,
+                "ψ = {psi}"
+            );
+        }
     }
 
     #[test]
