@@ -6,6 +6,35 @@ pub use shared::contract::gains::validate_gains;
 pub use shared::{ControlOutput, LawKind};
 use shared::{FieldError, GainSet, Reference, Scenario};
 
+/// V_d and V̇_d at one step (eq. 24's reference and its derivative).
+pub type ReferenceAt = ([f64; 2], [f64; 2]);
+
+/// The reference a controller asked for last, by its bits, its period and its step: runs of
+/// one scenario stepped together (the batched loop's lanes) share one libm call a period
+/// instead of one each. The same bits as asking each run's reference.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ReferenceMemo {
+    last: Option<(Reference, u64, u64, ReferenceAt)>,
+}
+
+impl ReferenceMemo {
+    /// [`Controller::reference_at`] of `controller` at `step`.
+    #[inline]
+    pub fn at(&mut self, controller: &Controller, step: u64) -> ReferenceAt {
+        if let Some((reference, dt, k, value)) = &self.last {
+            if *k == step
+                && *dt == controller.dt.to_bits()
+                && reference.same_bits(&controller.reference)
+            {
+                return *value;
+            }
+        }
+        let value = controller.reference_at(step);
+        self.last = Some((controller.reference, controller.dt.to_bits(), step, value));
+        value
+    }
+}
+
 /// The macro variables σ = k∘e + I with I = ∫e (eq. 19), sampled as I_{k+1} = I_k + h·e_k.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct MacroVariable {
@@ -140,12 +169,28 @@ impl Controller {
         Steering::from_sin_cos(angle.sin, angle.cos)
     }
 
+    /// V_d and V̇_d at step k (t = k·h).
+    #[inline]
+    pub fn reference_at(&self, step: u64) -> ReferenceAt {
+        self.reference.value_and_derivative(step as f64 * self.dt)
+    }
+
     /// One period at step k (t = k·h) from the measured state.
     pub fn compute(&mut self, step: u64, state: &RobotState) -> ControlOutput {
+        let reference = self.reference_at(step);
+        self.compute_with_reference(step, state, reference)
+    }
+
+    /// [`compute`](Self::compute) with `reference`, which is [`reference_at`](Self::reference_at)
+    /// `step` (from a [`ReferenceMemo`]).
+    pub fn compute_with_reference(
+        &mut self,
+        step: u64,
+        state: &RobotState,
+        (v_d, v_d_dot): ReferenceAt,
+    ) -> ControlOutput {
         self.psi = None;
-        let t = step as f64 * self.dt;
         let v = state.v;
-        let (v_d, v_d_dot) = self.reference.value_and_derivative(t);
         let e = velocity_error(v_d, v);
         let k = self.gains.k();
         if let Some((step0, e0)) = self.previous {

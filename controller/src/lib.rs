@@ -9,6 +9,6 @@ pub mod schedule;
 
 pub use law::{
     lyapunov, synergetic_law, validate_gains, velocity_error, ControlOutput, Controller, LawKind,
-    MacroVariable,
+    MacroVariable, ReferenceAt, ReferenceMemo,
 };
 pub use schedule::{load_fuzzy_config, scheduled_gains, GainSchedule};

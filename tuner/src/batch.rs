@@ -23,6 +23,7 @@
 //! Single-threaded: a caller with many setups parallelises over chunks of them.
 
 use crate::simulation::{ClosedLoop, Continue, SimulationRun, SimulationSetup};
+use controller::ReferenceMemo;
 use plant::lanes::{integrate_zoh_lanes, Integrated, LaneConstants, LanePeriod, LaneStates, LANES};
 use plant::ModelConstants;
 use shared::{FieldError, MetricsAccumulator};
@@ -52,6 +53,8 @@ pub fn simulate_batch_while(
     let mut constants = LaneConstants::default();
     let mut states = LaneStates::default();
     let mut period = LanePeriod::default();
+    // Lanes of one scenario are at the same step: one reference a period for all of them.
+    let mut reference = ReferenceMemo::default();
     loop {
         let mut active = [false; LANES];
         for (lane, slot) in lanes.iter_mut().enumerate() {
@@ -72,7 +75,7 @@ pub fn simulate_batch_while(
                     }
                     continue;
                 };
-                let Some(tau) = run.control() else {
+                let Some(tau) = run.control(&mut reference) else {
                     let (i, run) = slot.take().expect("the lane holds a run");
                     results[i] = Some(Ok(run.finish()));
                     continue;

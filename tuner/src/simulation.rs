@@ -8,7 +8,7 @@
 //! at the start of that cycle without re-initialising the integral (the paper's way); see
 //! [`controller::schedule`].
 
-use controller::{velocity_error, Controller, GainSchedule, LawKind};
+use controller::{velocity_error, Controller, GainSchedule, LawKind, ReferenceMemo};
 use plant::{FailSafe, Plant, PlantStop, DEFAULT_FAILSAFE_AFTER};
 use shared::contract::faults::FaultMonitor;
 use shared::contract::report::FaultRecord;
@@ -83,7 +83,8 @@ pub fn simulate_while(
     mut after_cycle: impl FnMut(&MetricsAccumulator) -> Continue,
 ) -> Result<SimulationRun, FieldError> {
     let mut run = ClosedLoop::new(setup)?;
-    while let Some(tau) = run.control() {
+    let mut reference = ReferenceMemo::default();
+    while let Some(tau) = run.control(&mut reference) {
         let step = run.plant.step(tau);
         run.after_step(step, &mut after_cycle);
     }
@@ -149,9 +150,10 @@ impl<'s> ClosedLoop<'s> {
     }
 
     /// The current cycle up to the plant's step: the torque to command over the period, or
-    /// `None` once the run has ended (horizon reached, or stopped).
+    /// `None` once the run has ended (horizon reached, or stopped). The law's reference comes
+    /// through `reference`, which runs stepped together share.
     #[inline]
-    pub(crate) fn control(&mut self) -> Option<[f64; 2]> {
+    pub(crate) fn control(&mut self, reference: &mut ReferenceMemo) -> Option<[f64; 2]> {
         if self.outcome.is_some() || self.k >= self.cycles {
             return None;
         }
@@ -164,7 +166,10 @@ impl<'s> ClosedLoop<'s> {
         }
         let plant = &self.plant;
         let sample = plant.sample();
-        let out = self.controller.compute(sample.step, &sample.sensed());
+        let v_d = reference.at(&self.controller, sample.step);
+        let out = self
+            .controller
+            .compute_with_reference(sample.step, &sample.sensed(), v_d);
         if !out.is_finite() {
             self.outcome = Some(Outcome {
                 status: Status::Diverged,

@@ -88,6 +88,26 @@ impl Signal {
         }
     }
 
+    /// The signal's kind and parameters as bits: two signals with the same bits give the same
+    /// bits at every t (`==` takes −0 for +0, which a sine does not).
+    pub fn bits(&self) -> [u64; 5] {
+        match *self {
+            Signal::Constant { value } => [0, value.to_bits(), 0, 0, 0],
+            Signal::Cosine {
+                amplitude,
+                omega,
+                phase,
+                offset,
+            } => [
+                1,
+                amplitude.to_bits(),
+                omega.to_bits(),
+                phase.to_bits(),
+                offset.to_bits(),
+            ],
+        }
+    }
+
     /// The size of the signal, used for the 2 % settling band and the fuzzy input scale.
     pub fn scale(&self) -> f64 {
         match *self {
@@ -148,6 +168,11 @@ impl Reference {
         let (v, v_dot) = self.v.value_and_derivative(t);
         let (psi_dot, psi_ddot) = self.psi_dot.value_and_derivative(t);
         ([v, psi_dot], [v_dot, psi_ddot])
+    }
+
+    /// Whether `other` gives the same bits at every t ([`Signal::bits`]).
+    pub fn same_bits(&self, other: &Reference) -> bool {
+        self.v.bits() == other.v.bits() && self.psi_dot.bits() == other.psi_dot.bits()
     }
 
     pub fn scale(&self) -> [f64; 2] {
