@@ -171,8 +171,13 @@ impl Reference {
     }
 
     /// Whether `other` gives the same bits at every t ([`Signal::bits`]).
+    #[inline]
     pub fn same_bits(&self, other: &Reference) -> bool {
-        self.v.bits() == other.v.bits() && self.psi_dot.bits() == other.psi_dot.bits()
+        // Word by word without short cuts: `==` on the arrays called memcmp, 7 % of a batched
+        // period.
+        let same =
+            |a: [u64; 5], b: [u64; 5]| a.iter().zip(&b).fold(true, |ok, (x, y)| ok & (x == y));
+        same(self.v.bits(), other.v.bits()) & same(self.psi_dot.bits(), other.psi_dot.bits())
     }
 
     pub fn scale(&self) -> [f64; 2] {
