@@ -2,7 +2,8 @@
 //! per lane of structure-of-arrays state, for the batched offline loop.
 //!
 //! Every lane performs the scalar integrator's IEEE operations in the scalar integrator's order
-//! (eq. 1 and 14 through M, V_m and N of eq. 13, RK4 in [`RK4_SUBSTEPS`] substeps, ZOH torque),
+//! (eq. 1 and 14 through M, V_m and N of eq. 13 in the one-division form of
+//! [`cleared_acceleration`], RK4 in [`RK4_SUBSTEPS`] substeps, ZOH torque),
 //! so a lane's result equals [`integrate_zoh`](crate::integrate_zoh)'s to the bit: vector
 //! add, mul and div round as their scalar forms do, and Rust never fuses a mul and an add. The
 //! lanes differ in everything a run can change: parameters, period, torque, disturbance.
@@ -14,7 +15,9 @@
 // compiler vectorises, and clearer here than zipped iterators.
 #![allow(clippy::needless_range_loop)]
 
-use crate::model::{near_series, Angle, ModelConstants, NEAR_LIMIT, RK4_SUBSTEPS};
+use crate::model::{
+    cleared_acceleration, near_series, Angle, ModelConstants, NEAR_LIMIT, RK4_SUBSTEPS,
+};
 use crate::RobotState;
 
 /// Plants integrated together: one AVX-512 register of f64, two of AVX2.
@@ -35,6 +38,8 @@ pub struct LaneConstants {
     n1: Lanes,
     inv_d: Lanes,
     inv_a: Lanes,
+    cross: Lanes,
+    wheel2_over_d_m11: Lanes,
 }
 
 impl LaneConstants {
@@ -47,6 +52,24 @@ impl LaneConstants {
         self.n1[lane] = c.n1;
         self.inv_d[lane] = c.inv_d;
         self.inv_a[lane] = c.inv_a;
+        self.cross[lane] = c.cross;
+        self.wheel2_over_d_m11[lane] = c.wheel2_over_d_m11;
+    }
+
+    /// Lane `lane`'s constants, as [`ModelConstants`].
+    #[inline(always)]
+    fn lane(&self, i: usize) -> ModelConstants {
+        ModelConstants {
+            m11: self.m11[i],
+            body_over_d2: self.body_over_d2[i],
+            wheel2_over_d: self.wheel2_over_d[i],
+            wheel2: self.wheel2[i],
+            n1: self.n1[i],
+            inv_d: self.inv_d[i],
+            inv_a: self.inv_a[i],
+            cross: self.cross[i],
+            wheel2_over_d_m11: self.wheel2_over_d_m11[i],
+        }
     }
 }
 
@@ -318,7 +341,8 @@ fn axpy<const POSE: bool>(s: &LaneStates, h: &Lanes, k: &LaneStates) -> LaneStat
     out
 }
 
-/// q̇ = S(q)V and V̇ = M⁻¹(Nτ − V_mV) + d (eq. 1, 13, 14), as `derivative_near` in model.rs.
+/// q̇ = S(q)V and V̇ = M⁻¹(Nτ − V_mV) + d (eq. 1, 13, 14) by [`cleared_acceleration`], as
+/// `derivative_near` in model.rs.
 /// Without `POSE`, the rates of x, y, θ and φ are left at zero.
 #[inline(always)]
 fn derivative<const POSE: bool>(
@@ -337,25 +361,18 @@ fn derivative<const POSE: bool>(
     };
     let mut k = LaneStates::default();
     for i in 0..LANES {
-        let sec = 1.0 / cos_psi[i];
-        let tan = sin_psi[i] * sec;
-        let sec2 = sec * sec;
+        // The scalar integrator's expression, lane by lane: the loop vectorises it.
         let (v, psi_dot) = (s.v[0][i], s.v[1][i]);
-        // M (eq. 13), symmetric.
-        let m11 = c.m11[i] + c.body_over_d2[i] * tan * tan;
-        let m12 = c.wheel2_over_d[i] * tan;
-        let m22 = c.wheel2[i];
-        // V_m (eq. 13): its second column is zero, but multiplied out as the matrix product
-        // of the scalar model does, so that signed zeros round alike.
-        let c11 = c.body_over_d2[i] * tan * sec2 * psi_dot;
-        let c21 = c.wheel2_over_d[i] * sec2 * psi_dot;
-        let n1 = c.n1[i] + sin_psi[i] * sin_psi[i];
-        let rhs0 = n1 * tau[0][i] - (c11 * v + 0.0 * psi_dot);
-        let rhs1 = 1.0 * tau[1][i] - (c21 * v + 0.0 * psi_dot);
-        // Cramer's rule, as `solve_2x2`.
-        let det = m11 * m22 - m12 * m12;
-        k.v[0][i] = (m22 * rhs0 - m12 * rhs1) / det + d[0][i];
-        k.v[1][i] = (m11 * rhs1 - m12 * rhs0) / det + d[1][i];
+        let (accel, tan) = cleared_acceleration(
+            &c.lane(i),
+            sin_psi[i],
+            cos_psi[i],
+            [v, psi_dot],
+            [tau[0][i], tau[1][i]],
+            [d[0][i], d[1][i]],
+        );
+        k.v[0][i] = accel[0];
+        k.v[1][i] = accel[1];
         k.q[3][i] = psi_dot;
         if POSE {
             k.q[0][i] = v * cos_theta[i];

@@ -168,22 +168,66 @@ pub struct ModelConstants {
     pub(crate) n1: f64,
     pub(crate) inv_d: f64,
     pub(crate) inv_a: f64,
+    /// (2 I_w / d)² − 2 I_w · I_θ / d², of [`cleared_acceleration`].
+    pub(crate) cross: f64,
+    /// (2 I_w / d) · m11, of [`cleared_acceleration`].
+    pub(crate) wheel2_over_d_m11: f64,
 }
 
 impl ModelConstants {
     #[inline]
     pub fn new(p: &RobotParameters) -> Self {
         let (d, a) = (p.wheelbase, p.wheel_radius);
+        let m11 = p.mass + 8.0 * p.inertia_wheel / (a * a);
+        let body_over_d2 = p.inertia_body / (d * d);
+        let wheel2_over_d = 2.0 * p.inertia_wheel / d;
+        let wheel2 = 2.0 * p.inertia_wheel;
         Self {
-            m11: p.mass + 8.0 * p.inertia_wheel / (a * a),
-            body_over_d2: p.inertia_body / (d * d),
-            wheel2_over_d: 2.0 * p.inertia_wheel / d,
-            wheel2: 2.0 * p.inertia_wheel,
+            m11,
+            body_over_d2,
+            wheel2_over_d,
+            wheel2,
             n1: 1.0 + 1.0 / a,
             inv_d: 1.0 / d,
             inv_a: 1.0 / a,
+            cross: wheel2_over_d * wheel2_over_d - wheel2 * body_over_d2,
+            wheel2_over_d_m11: wheel2_over_d * m11,
         }
     }
+}
+
+/// V̇ = M⁻¹(Nτ − V_mV) + d (eq. 13, 14) and tan ψ, from s = sin ψ and c = cos ψ, with c
+/// cleared from the entries of M and V_m before Cramer's rule. The matrix form
+/// ([`Dynamics::acceleration`]) divides three times (1/c, then twice by det M), one after
+/// the other in every RK4 stage; this form divides once. With A = m11·c² + (I_θ/d²)·s²
+/// (= M₁₁c²) and D = A·2I_w − (2I_w/d)²·s² (= c² det M):
+///
+/// v̇ = [c²(2I_w·n1·τ1·c − (2I_w/d)·s·τ2) + ((2I_w/d)² − 2I_w·I_θ/d²)·s·ψ̇·v] / (cD) + d1,
+/// ψ̈ = [A·τ2 − (2I_w/d)·s·c·n1·τ1 − (2I_w/d)·m11·ψ̇·v]·c / (cD) + d2,
+///
+/// with n1 = 1 + 1/a + s² (N of eq. 13), and tan ψ = s·D/(cD). It equals the matrix form to
+/// rounding (`the_cleared_form_is_eq_13`); the scalar and the batched integrators both call it,
+/// so that they round alike.
+#[inline(always)]
+pub(crate) fn cleared_acceleration(
+    c: &ModelConstants,
+    sin: f64,
+    cos: f64,
+    v: [f64; 2],
+    tau: [f64; 2],
+    d: [f64; 2],
+) -> ([f64; 2], f64) {
+    let (s, co) = (sin, cos);
+    let (s2, c2) = (s * s, co * co);
+    let n1 = c.n1 + s2;
+    let a = c.m11 * c2 + c.body_over_d2 * s2;
+    let det = a * c.wheel2 - c.wheel2_over_d * c.wheel2_over_d * s2;
+    let r = 1.0 / (co * det);
+    let spv = s * v[1] * v[0];
+    let num_v = c2 * (c.wheel2 * n1 * tau[0] * co - c.wheel2_over_d * s * tau[1]) + c.cross * spv;
+    let num_psi =
+        a * tau[1] - c.wheel2_over_d * s * co * n1 * tau[0] - c.wheel2_over_d_m11 * v[1] * v[0];
+    ([num_v * r + d[0], num_psi * co * r + d[1]], s * det * r)
 }
 
 /// The model matrices at one state.
@@ -354,19 +398,19 @@ fn derivative_near(
     d: &Vector2<f64>,
 ) -> StateVectors {
     let (sin_psi, cos_psi) = psi.sin_cos_near(s.q[3]);
-    let steering = Steering::from_sin_cos(sin_psi, cos_psi);
     let (sin_theta, cos_theta) = theta.sin_cos_near(s.q[2]);
     let v = s.v.x;
-    let dynamics = Dynamics::with_constants(c, steering, s.v.y);
+    let (accel, tan) =
+        cleared_acceleration(c, sin_psi, cos_psi, s.v.into(), (*tau).into(), (*d).into());
     StateVectors {
         q: Vector5::new(
             v * cos_theta,
             v * sin_theta,
-            v * steering.tan * c.inv_d,
+            v * tan * c.inv_d,
             s.v.y,
             v * c.inv_a,
         ),
-        v: dynamics.acceleration_of(&s.v, tau, d),
+        v: accel.into(),
     }
 }
 
@@ -444,6 +488,37 @@ pub fn distance_to_singularity(psi: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The one-division form against M, V_m and N of eq. 13 as matrices, over steering angles
+    /// up to the singularity margin, velocities, torques and plants.
+    #[test]
+    fn the_cleared_form_is_eq_13() {
+        let mut worst = 0.0f64;
+        for k in 0..4000 {
+            let x = k as f64;
+            let p = RobotParameters {
+                mass: 10.0 * (1.0 + 0.2 * (0.37 * x).sin()),
+                inertia_body: 2.0 * (1.0 + 0.2 * (0.51 * x).cos()),
+                inertia_wheel: 0.1 * (1.0 + 0.2 * (0.13 * x).sin()),
+                wheelbase: 0.5 * (1.0 + 0.2 * (0.71 * x).cos()),
+                wheel_radius: 0.1 * (1.0 + 0.2 * (0.29 * x).sin()),
+            };
+            let psi = (std::f64::consts::FRAC_PI_2 - 0.05) * (0.173 * x).sin();
+            let v = [3.0 * (0.41 * x).cos(), 20.0 * (0.23 * x).sin()];
+            let tau = [500.0 * (0.19 * x).sin(), 5.0 * (0.31 * x).cos()];
+            let d = [0.1 * (0.07 * x).sin(), -0.2];
+            let c = ModelConstants::new(&p);
+            let (sin, cos) = psi.sin_cos();
+            let (got, tan) = cleared_acceleration(&c, sin, cos, v, tau, d);
+            let want = Dynamics::at(&p, Steering::new(psi), v[1]).acceleration(v, tau, d);
+            for i in 0..2 {
+                let scale = want[i].abs().max(1.0);
+                worst = worst.max((got[i] - want[i]).abs() / scale);
+            }
+            worst = worst.max((tan - psi.tan()).abs() / psi.tan().abs().max(1.0));
+        }
+        assert!(worst < 1e-13, "worst relative difference {worst:e}");
+    }
 
     #[test]
     fn torque_for_inverts_acceleration() {
