@@ -1,7 +1,9 @@
 //! The control laws: the paper's synergetic law (eq. 27) sampled at h, its exact discrete
 //! counterpart, and the PI and sliding-mode baselines. Pure functions of plain data.
 
-use plant::{integrate_zoh, Angle, Dynamics, RobotParameters, RobotState, Steering};
+use plant::{
+    integrate_zoh, Angle, Dynamics, ModelConstants, RobotParameters, RobotState, Steering,
+};
 pub use shared::contract::gains::validate_gains;
 pub use shared::{ControlOutput, LawKind};
 use shared::{FieldError, GainSet, Reference, Scenario};
@@ -95,6 +97,9 @@ pub struct Controller {
     law: LawKind,
     gains: GainSet,
     params: RobotParameters,
+    /// The parameter combinations of M, V_m and N, computed once (six divisions a period
+    /// otherwise).
+    constants: ModelConstants,
     reference: Reference,
     dt: f64,
     macro_variable: MacroVariable,
@@ -117,6 +122,7 @@ impl Controller {
             law,
             gains,
             params: RobotParameters::from(&scenario.plant),
+            constants: ModelConstants::new(&RobotParameters::from(&scenario.plant)),
             reference: scenario.reference,
             dt: scenario.dt_s,
             macro_variable: MacroVariable::default(),
@@ -206,7 +212,7 @@ impl Controller {
         let tau = match self.law {
             LawKind::Sc => {
                 let steering = self.steering(state.q[3]);
-                let dynamics = Dynamics::at(&self.params, steering, v[1]);
+                let dynamics = Dynamics::with_constants(&self.constants, steering, v[1]);
                 synergetic_law(&dynamics, v, e, sigma, v_d_dot, &self.gains)
             }
             LawKind::ScDiscrete => self.discrete_synergetic(step, state, e, sigma),
@@ -219,7 +225,8 @@ impl Controller {
                     (1.0 / k[0] + 1.0 / t_[0]) * e[0] + i[0] / (k[0] * t_[0]),
                     (1.0 / k[1] + 1.0 / t_[1]) * e[1] + i[1] / (k[1] * t_[1]),
                 ];
-                Dynamics::at(&self.params, Steering::new(0.0), 0.0).torque_for(accel, [0.0; 2])
+                Dynamics::with_constants(&self.constants, Steering::new(0.0), 0.0)
+                    .torque_for(accel, [0.0; 2])
             }
             LawKind::Smc => {
                 // ṡ = kė + e = −η sign(s), with η = k∘r/T so that from an error of the size of
@@ -234,7 +241,7 @@ impl Controller {
                     v_d_dot[1] + (e[1] + eta[1] * sign(sigma[1])) / k[1],
                 ];
                 let steering = self.steering(state.q[3]);
-                Dynamics::at(&self.params, steering, v[1]).torque_for(accel, v)
+                Dynamics::with_constants(&self.constants, steering, v[1]).torque_for(accel, v)
             }
         };
         self.previous = Some((step, e));
@@ -271,7 +278,8 @@ impl Controller {
         ];
         let v_d_next = self.reference.value(t + h);
         let target = [v_d_next[0] - e_next[0], v_d_next[1] - e_next[1]];
-        let dynamics = Dynamics::at(&self.params, Steering::new(state.q[3]), state.v[1]);
+        let dynamics =
+            Dynamics::with_constants(&self.constants, Steering::new(state.q[3]), state.v[1]);
         let hb = dynamics.input_gain() * h;
         let mut tau = dynamics.torque_for(
             [(target[0] - state.v[0]) / h, (target[1] - state.v[1]) / h],
