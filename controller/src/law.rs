@@ -11,19 +11,24 @@ use shared::{FieldError, GainSet, Reference, Scenario};
 /// V_d and V̇_d at one step (eq. 24's reference and its derivative).
 pub type ReferenceAt = ([f64; 2], [f64; 2]);
 
-/// The reference a controller asked for last, by its bits, its period and its step: runs of
-/// one scenario stepped together (the batched loop's lanes) share one libm call a period
-/// instead of one each. The same bits as asking each run's reference.
+/// The references controllers asked for, by the reference's bits, the period and the step:
+/// runs of one scenario stepped together (the batched loop's lanes) share one libm call a
+/// period instead of one each. A run that starts while others are under way is at another
+/// step; the entries are kept by step (modulo [`ReferenceMemo::ENTRIES`]) so that it does not
+/// evict theirs. The same bits as asking each run's reference.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct ReferenceMemo {
-    last: Option<(Reference, u64, u64, ReferenceAt)>,
+    entries: [Option<(Reference, u64, u64, ReferenceAt)>; ReferenceMemo::ENTRIES],
 }
 
 impl ReferenceMemo {
+    pub const ENTRIES: usize = 8;
+
     /// [`Controller::reference_at`] of `controller` at `step`.
     #[inline]
     pub fn at(&mut self, controller: &Controller, step: u64) -> ReferenceAt {
-        if let Some((reference, dt, k, value)) = &self.last {
+        let entry = &mut self.entries[step as usize % Self::ENTRIES];
+        if let Some((reference, dt, k, value)) = entry {
             if *k == step
                 && *dt == controller.dt.to_bits()
                 && reference.same_bits(&controller.reference)
@@ -32,7 +37,7 @@ impl ReferenceMemo {
             }
         }
         let value = controller.reference_at(step);
-        self.last = Some((controller.reference, controller.dt.to_bits(), step, value));
+        *entry = Some((controller.reference, controller.dt.to_bits(), step, value));
         value
     }
 }

@@ -128,7 +128,12 @@ impl PhysicsFaults {
     #[inline]
     pub fn actuate(&mut self, t: f64, tau: [f64; 2]) -> [f64; 2] {
         if !self.commanded.is_empty() {
-            self.head = (self.head + 1) % self.commanded.len();
+            // A compare, not `%`: an integer division every period was 4 % of a delayed run.
+            self.head = if self.head + 1 == self.commanded.len() {
+                0
+            } else {
+                self.head + 1
+            };
             self.commanded[self.head] = tau;
             self.filled = (self.filled + 1).min(self.commanded.len());
         }
@@ -168,7 +173,9 @@ impl PhysicsFaults {
     fn commanded_ago(&self, n: usize) -> [f64; 2] {
         let n = n.min(self.filled.saturating_sub(1));
         let len = self.commanded.len();
-        self.commanded[(self.head + len - n) % len]
+        // head + len − n lies in [head + 1, head + len]: at most one wrap.
+        let i = self.head + len - n;
+        self.commanded[if i >= len { i - len } else { i }]
     }
 }
 

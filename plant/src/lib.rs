@@ -136,13 +136,21 @@ impl Plant {
     }
 
     pub fn sample(&self) -> PlantSample {
-        let t_s = self.time();
+        let mut sample = self.sample_without_disturbance();
+        sample.d = self.disturbance_at(sample.t_s);
+        sample
+    }
+
+    /// [`Plant::sample`] with `d` left at zero, for a caller that does not read it (the offline
+    /// loop without a trace): d(t) of eq. 43 costs a libm call a period.
+    #[inline]
+    pub fn sample_without_disturbance(&self) -> PlantSample {
         PlantSample {
             step: self.step,
-            t_s,
+            t_s: self.time(),
             state: self.state,
             sensed_v: self.faults.sense(self.step, self.state.v),
-            d: self.disturbance_at(t_s),
+            d: [0.0; 2],
         }
     }
 

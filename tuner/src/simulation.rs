@@ -165,7 +165,12 @@ impl<'s> ClosedLoop<'s> {
             }
         }
         let plant = &self.plant;
-        let sample = plant.sample();
+        // d is only the trace's.
+        let sample = if self.setup.record_trace {
+            plant.sample()
+        } else {
+            plant.sample_without_disturbance()
+        };
         let v_d = reference.at(&self.controller, sample.step);
         let out = self
             .controller
