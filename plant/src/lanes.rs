@@ -40,6 +40,7 @@ pub struct LaneConstants {
     inv_a: Lanes,
     cross: Lanes,
     wheel2_over_d_m11: Lanes,
+    wheel2_over_d_sq: Lanes,
 }
 
 impl LaneConstants {
@@ -54,6 +55,7 @@ impl LaneConstants {
         self.inv_a[lane] = c.inv_a;
         self.cross[lane] = c.cross;
         self.wheel2_over_d_m11[lane] = c.wheel2_over_d_m11;
+        self.wheel2_over_d_sq[lane] = c.wheel2_over_d_sq;
     }
 
     /// Lane `lane`'s constants, as [`ModelConstants`].
@@ -69,6 +71,7 @@ impl LaneConstants {
             inv_a: self.inv_a[i],
             cross: self.cross[i],
             wheel2_over_d_m11: self.wheel2_over_d_m11[i],
+            wheel2_over_d_sq: self.wheel2_over_d_sq[i],
         }
     }
 }

@@ -172,6 +172,8 @@ pub struct ModelConstants {
     pub(crate) cross: f64,
     /// (2 I_w / d) · m11, of [`cleared_acceleration`].
     pub(crate) wheel2_over_d_m11: f64,
+    /// (2 I_w / d)², of [`cleared_acceleration`].
+    pub(crate) wheel2_over_d_sq: f64,
 }
 
 impl ModelConstants {
@@ -192,6 +194,7 @@ impl ModelConstants {
             inv_a: 1.0 / a,
             cross: wheel2_over_d * wheel2_over_d - wheel2 * body_over_d2,
             wheel2_over_d_m11: wheel2_over_d * m11,
+            wheel2_over_d_sq: wheel2_over_d * wheel2_over_d,
         }
     }
 }
@@ -221,7 +224,7 @@ pub(crate) fn cleared_acceleration(
     let (s2, c2) = (s * s, co * co);
     let n1 = c.n1 + s2;
     let a = c.m11 * c2 + c.body_over_d2 * s2;
-    let det = a * c.wheel2 - c.wheel2_over_d * c.wheel2_over_d * s2;
+    let det = a * c.wheel2 - c.wheel2_over_d_sq * s2;
     let r = 1.0 / (co * det);
     let spv = s * v[1] * v[0];
     let num_v = c2 * (c.wheel2 * n1 * tau[0] * co - c.wheel2_over_d * s * tau[1]) + c.cross * spv;
