@@ -28,7 +28,10 @@ use plant::lanes::{integrate_zoh_lanes, Integrated, LaneConstants, LanePeriod, L
 use plant::ModelConstants;
 use shared::{FieldError, MetricsAccumulator};
 
-/// Running lanes up to which a period is integrated lane by lane with the scalar integrator.
+/// Running lanes up to which a period that integrates the pose is integrated lane by lane with
+/// the scalar integrator. Without the pose the lanes are cheaper even for one run (one
+/// division a stage in vector code against three in scalar code, which the latency of the
+/// divisions orders one after the other), so they are used whatever the number running.
 const SCALAR_BELOW: usize = 2;
 
 /// [`simulate`](crate::simulate) of every setup: element i equals `simulate(&setups[i])`.
@@ -105,15 +108,16 @@ pub fn simulate_batch_while(
         if running == 0 {
             break;
         }
-        // The lanes cost all of their width whichever are running: once the setups run out
-        // and the last runs are few, the scalar integrator (the same bits) is cheaper.
-        let vector = running > SCALAR_BELOW;
+        // The pose feeds nothing back: only a trace needs it.
+        let tracing = lanes
+            .iter()
+            .zip(active)
+            .any(|(slot, a)| a && slot.as_ref().is_some_and(|(_, run)| run.records_trace()));
+        // With the pose, the lanes cost all of their width whichever are running: once the
+        // setups run out and the last runs are few, the scalar integrator (the same bits) is
+        // cheaper.
+        let vector = !tracing || running > SCALAR_BELOW;
         if vector {
-            // The pose feeds nothing back: only a trace needs it.
-            let tracing = lanes
-                .iter()
-                .zip(active)
-                .any(|(slot, a)| a && slot.as_ref().is_some_and(|(_, run)| run.records_trace()));
             let what = if tracing {
                 Integrated::Everything
             } else {
