@@ -56,22 +56,9 @@ impl Signal {
         }
     }
 
-    #[inline]
-    pub fn derivative(&self, t: f64) -> f64 {
-        match *self {
-            Signal::Constant { .. } => 0.0,
-            Signal::Cosine {
-                amplitude,
-                omega,
-                phase,
-                ..
-            } => -amplitude * omega * (omega * t + phase).sin(),
-        }
-    }
-
-    /// [`value`](Self::value) and [`derivative`](Self::derivative) at t, from one `sin_cos`
-    /// of ωt + φ: the same bits as the two calls (glibc's sincos is its sin and its cos), at
-    /// one libm call instead of two in the law's every period.
+    /// [`value`](Self::value) and the derivative at t, from one `sin_cos` of ωt + φ: its
+    /// cosine has the bits of `cos` (glibc's sincos is its sin and its cos), so the value is
+    /// [`value`](Self::value)'s, at one libm call a period for both.
     #[inline]
     pub fn value_and_derivative(&self, t: f64) -> (f64, f64) {
         match *self {
@@ -155,11 +142,6 @@ impl Reference {
     #[inline]
     pub fn value(&self, t: f64) -> [f64; 2] {
         [self.v.value(t), self.psi_dot.value(t)]
-    }
-
-    #[inline]
-    pub fn derivative(&self, t: f64) -> [f64; 2] {
-        [self.v.derivative(t), self.psi_dot.derivative(t)]
     }
 
     /// V_d and V̇_d at t ([`Signal::value_and_derivative`]).
@@ -510,13 +492,25 @@ mod tests {
         assert_eq!(paper.reference.value(1.0), [1.0, 1.0]);
         for k in 0..20_000 {
             let t = k as f64 * 1e-3 + 0.000_37 * (k % 7) as f64;
-            let both = slalom.reference.value_and_derivative(t);
+            let (value, derivative) = slalom.reference.value_and_derivative(t);
             assert_eq!(
-                format!("{both:?}"),
-                format!(
-                    "{:?}",
-                    (slalom.reference.value(t), slalom.reference.derivative(t))
-                ),
+                format!("{value:?}"),
+                format!("{:?}", slalom.reference.value(t)),
+                "t = {t}"
+            );
+            let Signal::Cosine {
+                amplitude,
+                omega,
+                phase,
+                ..
+            } = slalom.reference.psi_dot
+            else {
+                panic!("slalom's ψ̇_d is a cosine")
+            };
+            assert_eq!(derivative[0], 0.0);
+            assert_eq!(
+                derivative[1].to_bits(),
+                (-amplitude * omega * (omega * t + phase).sin()).to_bits(),
                 "t = {t}"
             );
         }
