@@ -38,19 +38,7 @@ fn free_port() -> u16 {
 
 /// `supervisor run --fixed --scenario slalom --duration 3 --no-plots --out <dir>` plus `extra`.
 fn start_run(dir: &Path, extra: &[&str]) -> Child {
-    let mut args = vec![
-        "run",
-        "--fixed",
-        "--scenario",
-        "slalom",
-        "--duration",
-        "3",
-        "--no-plots",
-        "--out",
-        dir.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    spawn("supervisor", &args)
+    spawn("supervisor", &fixed_slalom_run("3", dir, extra))
 }
 
 /// Waits for the run and returns its report; panics with its output if it failed.
@@ -374,9 +362,11 @@ fn a_client_that_stops_reading_costs_the_run_nothing_and_its_drops_are_counted()
         live["dropped"].as_u64().unwrap(),
     );
     assert!(dropped <= sent, "{live}");
-    // It stopped reading 3 s of states and torques (6000 messages, 2.7 MB) with a 4 kB receive
-    // buffer: at most what the connection's buffers hold (~0.5 MB) reached it.
-    assert!(sent >= 5000, "{live}");
+    // It stopped reading 3 s of states and torques (6000 messages, 2.7 MB, fewer when a host
+    // stall swallowed periods) with a 4 kB receive buffer: at most what the connection's
+    // buffers hold (~0.5 MB) reached it. Nearly all of what was published was offered to it.
+    let published = r["samples"]["published"].as_u64().unwrap();
+    assert!(sent * 6 >= published * 5, "{live}, {published} published");
     assert!(dropped * 2 >= sent, "{live}");
 }
 
