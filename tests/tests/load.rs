@@ -64,23 +64,26 @@ impl Drop for CpuHogs {
 /// A realtime `supervisor run --fixed --scenario slalom` of `seconds` into a fresh folder.
 fn realtime_run(name: &str, seconds: &str, rt: bool) -> (tempfile::TempDir, std::path::PathBuf) {
     let (tmp, dir) = out_dir(name);
-    let mut args = vec![
-        "run",
-        "--fixed",
-        "--scenario",
-        "slalom",
-        "--duration",
-        seconds,
-        "--no-plots",
-        "--out",
-        dir.to_str().unwrap(),
-    ];
-    if rt {
-        args.push("--rt");
-    }
-    let out = run("supervisor", &args);
+    let rt_flag: &[&str] = if rt { &["--rt"] } else { &[] };
+    let out = run("supervisor", &fixed_slalom_run(seconds, &dir, rt_flag));
     assert!(out.status.success(), "{}", text(&out));
     (tmp, dir)
+}
+
+/// [`realtime_run`] with one CPU hog per core throughout; the run completed, and its report.
+fn loaded_run(
+    name: &str,
+    seconds: &str,
+    rt: bool,
+) -> (tempfile::TempDir, std::path::PathBuf, serde_json::Value) {
+    let hogs = CpuHogs::one_per_core();
+    let (tmp, dir) = realtime_run(name, seconds, rt);
+    let still_busy = hogs.pids().into_iter().all(pid_alive);
+    drop(hogs);
+    assert!(still_busy, "a hog ended before the run did");
+    let r = report(&dir);
+    assert_eq!(r["outcome"]["status"], "completed", "{r}");
+    (tmp, dir, r)
 }
 
 fn lateness_p99_us(dir: &Path) -> f64 {
@@ -105,14 +108,7 @@ fn with_rt_a_loaded_run_wakes_within_three_times_the_idle_p99() {
         let idle_p99 = lateness_p99_us(&idle);
         let idle_misses = report(&idle)["timing"]["deadline_misses"].clone();
 
-        let hogs = CpuHogs::one_per_core();
-        let (tmp, loaded) = realtime_run("load-rt", "5", true);
-        let still_busy = hogs.pids().into_iter().all(pid_alive);
-        drop(hogs);
-        assert!(still_busy, "a hog ended before the run did");
-
-        let r = report(&loaded);
-        assert_eq!(r["outcome"]["status"], "completed", "{r}");
+        let (tmp, loaded, r) = loaded_run("load-rt", "5", true);
         assert_eq!(r["timing"]["realtime"]["sched_fifo"], true, "{r}");
         let load_p99 = lateness_p99_us(&loaded);
         eprintln!(
@@ -137,14 +133,7 @@ fn with_rt_a_loaded_run_wakes_within_three_times_the_idle_p99() {
 #[test]
 fn without_rt_a_loaded_run_completes_counts_its_misses_and_records_everything() {
     let _serial = serial();
-    let hogs = CpuHogs::one_per_core();
-    let (_tmp, dir) = realtime_run("load-nort", "8", false);
-    let still_busy = hogs.pids().into_iter().all(pid_alive);
-    drop(hogs);
-    assert!(still_busy, "a hog ended before the run did");
-
-    let r = report(&dir);
-    assert_eq!(r["outcome"]["status"], "completed", "{r}");
+    let (_tmp, dir, r) = loaded_run("load-nort", "8", false);
     let messages = mcap_messages(&dir);
     let states = &messages["/state"];
     let torques = &messages["/torque"];

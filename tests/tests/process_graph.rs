@@ -632,18 +632,7 @@ fn loops_allocate_only_what_iceoryx2_allocates_per_sample() {
     let (_tmp, dir) = out_dir("alloc");
     let out = run(
         "supervisor",
-        &[
-            "run",
-            "--mode",
-            "lockstep",
-            "--scenario",
-            "slalom-disturbed",
-            "--duration",
-            "2",
-            "--no-plots",
-            "--out",
-            dir.to_str().unwrap(),
-        ],
+        &supervisor_run_args(&["--mode", "lockstep"], "slalom-disturbed", "2", &dir),
     );
     assert!(out.status.success(), "{}", text(&out));
     // Counted from the end of each loop's first cycle (its warm-up).
@@ -661,19 +650,12 @@ fn a_realtime_run_with_the_fuzzy_scheduler_never_calls_the_system_allocator_in_i
     let (_tmp, dir) = out_dir("alloc-fuzzy");
     let out = run(
         "supervisor",
-        &[
-            "run",
-            "--fuzzy",
-            "--mode",
-            "realtime",
-            "--scenario",
+        &supervisor_run_args(
+            &["--fuzzy", "--mode", "realtime"],
             "slalom-disturbed",
-            "--duration",
             "5",
-            "--no-plots",
-            "--out",
-            dir.to_str().unwrap(),
-        ],
+            &dir,
+        ),
     );
     assert!(out.status.success(), "{}", text(&out));
     assert_eq!(report(&dir)["scheduler"], "fuzzy");

@@ -32,17 +32,7 @@ fn fixed_run() -> &'static Path {
 fn slalom_5s(dir: &Path, scheduler: &str) {
     let out = run(
         "supervisor",
-        &[
-            "run",
-            scheduler,
-            "--scenario",
-            "slalom",
-            "--duration",
-            "5",
-            "--no-plots",
-            "--out",
-            dir.to_str().unwrap(),
-        ],
+        &supervisor_run_args(&[scheduler], "slalom", "5", dir),
     );
     assert!(out.status.success(), "{}", text(&out));
 }

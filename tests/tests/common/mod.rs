@@ -217,20 +217,32 @@ pub fn run_with_fault_plan(plan: &str, duration: &str) -> (tempfile::TempDir, Pa
     (tmp, dir, out)
 }
 
-/// The arguments of `supervisor run --fixed --scenario slalom --duration <duration> --no-plots
-/// --out <dir>`, then `extra`.
-pub fn fixed_slalom_run<'a>(duration: &'a str, dir: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
-    let mut args = vec![
-        "run",
-        "--fixed",
+/// The arguments of `supervisor run <flags> --scenario <scenario> --duration <duration>
+/// --no-plots --out <dir>`.
+pub fn supervisor_run_args<'a>(
+    flags: &[&'a str],
+    scenario: &'a str,
+    duration: &'a str,
+    dir: &'a Path,
+) -> Vec<&'a str> {
+    let mut args = vec!["run"];
+    args.extend_from_slice(flags);
+    args.extend([
         "--scenario",
-        "slalom",
+        scenario,
         "--duration",
         duration,
         "--no-plots",
         "--out",
         dir.to_str().unwrap(),
-    ];
+    ]);
+    args
+}
+
+/// The arguments of `supervisor run --fixed --scenario slalom --duration <duration> --no-plots
+/// --out <dir>`, then `extra`.
+pub fn fixed_slalom_run<'a>(duration: &'a str, dir: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = supervisor_run_args(&["--fixed"], "slalom", duration, dir);
     args.extend_from_slice(extra);
     args
 }
