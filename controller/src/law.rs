@@ -27,19 +27,29 @@ impl ReferenceMemo {
     /// [`Controller::reference_at`] of `controller` at `step`.
     #[inline]
     pub fn at(&mut self, controller: &Controller, step: u64) -> ReferenceAt {
+        self.of(&controller.reference, controller.dt, step)
+    }
+
+    /// V_d and V̇_d of `reference` at step k (t = k·h), as [`Controller::reference_at`] of a
+    /// controller with this reference and period h = `dt`.
+    #[inline]
+    pub fn of(&mut self, reference: &Reference, dt: f64, step: u64) -> ReferenceAt {
         let entry = &mut self.entries[step as usize % Self::ENTRIES];
-        if let Some((reference, dt, k, value)) = entry {
-            if *k == step
-                && *dt == controller.dt.to_bits()
-                && reference.same_bits(&controller.reference)
-            {
+        if let Some((r, h, k, value)) = entry {
+            if *k == step && *h == dt.to_bits() && r.same_bits(reference) {
                 return *value;
             }
         }
-        let value = controller.reference_at(step);
-        *entry = Some((controller.reference, controller.dt.to_bits(), step, value));
+        let value = reference_at(reference, dt, step);
+        *entry = Some((*reference, dt.to_bits(), step, value));
         value
     }
+}
+
+/// V_d and V̇_d of `reference` at step k of period h (t = k·h).
+#[inline]
+fn reference_at(reference: &Reference, h: f64, step: u64) -> ReferenceAt {
+    reference.value_and_derivative(step as f64 * h)
 }
 
 /// The macro variables σ = k∘e + I with I = ∫e (eq. 19), sampled as I_{k+1} = I_k + h·e_k.
@@ -123,11 +133,14 @@ impl Controller {
     pub fn new(law: LawKind, gains: GainSet, scenario: &Scenario) -> Result<Self, FieldError> {
         validate_gains(law, &gains, scenario.dt_s)?;
         let scale = scenario.reference.scale();
+        // The model the law inverts: the plant's own parameters unless the scenario says the
+        // law's model is off (a sweep's draw).
+        let params = RobotParameters::from(&scenario.modelled_plant());
         Ok(Self {
             law,
             gains,
-            params: RobotParameters::from(&scenario.plant),
-            constants: ModelConstants::new(&RobotParameters::from(&scenario.plant)),
+            params,
+            constants: ModelConstants::new(&params),
             reference: scenario.reference,
             dt: scenario.dt_s,
             macro_variable: MacroVariable::default(),
@@ -183,7 +196,7 @@ impl Controller {
     /// V_d and V̇_d at step k (t = k·h).
     #[inline]
     pub fn reference_at(&self, step: u64) -> ReferenceAt {
-        self.reference.value_and_derivative(step as f64 * self.dt)
+        reference_at(&self.reference, self.dt, step)
     }
 
     /// One period at step k (t = k·h) from the measured state.

@@ -3,6 +3,7 @@
 //! sec. 5. Pure computation, shared by the controller process and the offline simulation.
 
 pub mod fuzzy;
+pub mod lanes;
 pub mod law;
 pub mod process;
 pub mod schedule;

@@ -16,7 +16,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::model::{
-    cleared_acceleration, near_series, Angle, ModelConstants, NEAR_LIMIT, RK4_SUBSTEPS,
+    cleared_acceleration, near_series, Angle, Dynamics, ModelConstants, Steering, NEAR_LIMIT,
+    RK4_SUBSTEPS,
 };
 use crate::RobotState;
 
@@ -198,6 +199,30 @@ fn integrate_avx2<const POSE: bool>(
     period: &LanePeriod,
 ) {
     integrate::<POSE>(c, states, period)
+}
+
+/// The torque that gives each lane the acceleration `accel` without disturbance (eq. 14
+/// inverted: τ = N⁻¹(M·accel + V_mV)) at steering angle ψ with sine `sin` and cosine `cos`:
+/// [`Dynamics::torque_for`] of each lane, bit for bit. Inlined into a caller compiled for a
+/// vector unit (`#[target_feature]`), the loop vectorises.
+#[inline(always)]
+pub fn torque_for_lanes(
+    c: &LaneConstants,
+    sin: &Lanes,
+    cos: &Lanes,
+    v: &[Lanes; 2],
+    accel: &[Lanes; 2],
+) -> [Lanes; 2] {
+    let mut tau = [[0.0; LANES]; 2];
+    for i in 0..LANES {
+        // The scalar expression, lane by lane: the loop vectorises it.
+        let dynamics =
+            Dynamics::with_constants(&c.lane(i), Steering::from_sin_cos(sin[i], cos[i]), v[1][i]);
+        let t = dynamics.torque_for([accel[0][i], accel[1][i]], [v[0][i], v[1][i]]);
+        tau[0][i] = t[0];
+        tau[1][i] = t[1];
+    }
+    tau
 }
 
 /// θ or ψ of each lane at the period's start, with its sine and cosine ([`Angle`]).
@@ -395,6 +420,46 @@ mod tests {
     /// Debug form: prints every f64 so that it reads back bit for bit, signed zeros included.
     fn bits(s: &RobotState) -> String {
         format!("{s:?}")
+    }
+
+    #[test]
+    fn the_lanes_inverse_dynamics_is_torque_for_to_the_bit() {
+        let mut c = LaneConstants::default();
+        let (mut sin, mut cos) = ([0.0; LANES], [0.0; LANES]);
+        let (mut v, mut accel) = ([[0.0; LANES]; 2], [[0.0; LANES]; 2]);
+        let mut expected = Vec::new();
+        for lane in 0..LANES {
+            let x = lane as f64;
+            let p = RobotParameters {
+                mass: 25.0 * (1.0 + 0.04 * x),
+                wheelbase: 0.2 * (1.0 - 0.03 * x),
+                ..RobotParameters::default()
+            };
+            let psi = 0.4 * (x - 3.5) / 3.5;
+            (sin[lane], cos[lane]) = psi.sin_cos();
+            v[0][lane] = 1.0 - 0.3 * x;
+            v[1][lane] = if lane == 2 { -0.0 } else { 0.2 * (x - 4.0) };
+            accel[0][lane] = 50.0 * (x - 2.0);
+            accel[1][lane] = -3.0 + x;
+            let constants = ModelConstants::new(&p);
+            c.set(lane, &constants);
+            expected.push(
+                Dynamics::with_constants(
+                    &constants,
+                    Steering::from_sin_cos(sin[lane], cos[lane]),
+                    v[1][lane],
+                )
+                .torque_for([accel[0][lane], accel[1][lane]], [v[0][lane], v[1][lane]]),
+            );
+        }
+        let tau = torque_for_lanes(&c, &sin, &cos, &v, &accel);
+        for (lane, e) in expected.iter().enumerate() {
+            assert_eq!(
+                [tau[0][lane].to_bits(), tau[1][lane].to_bits()],
+                [e[0].to_bits(), e[1].to_bits()],
+                "lane {lane}"
+            );
+        }
     }
 
     #[test]

@@ -169,13 +169,7 @@ impl Plant {
     /// The torque the actuators can produce (the optional torque limit).
     #[inline]
     pub fn saturate(&self, tau: [f64; 2]) -> [f64; 2] {
-        let mut out = tau;
-        for (i, limit) in self.options.torque_limit.iter().enumerate() {
-            if *limit > 0.0 {
-                out[i] = out[i].clamp(-limit, *limit);
-            }
-        }
-        out
+        saturate(&self.options, tau)
     }
 
     /// Advances one period with τ held. On error the state is left at the last good value.
@@ -229,45 +223,68 @@ impl Plant {
     /// end, through the steering limit and the divergence and singularity checks.
     #[inline]
     pub fn complete_step(&mut self, mut next: RobotState) -> Result<(), PlantStop> {
-        self.apply_steering_limit(&mut next);
         let t1 = (self.step + 1) as f64 * self.dt;
-        if !next.is_finite() {
-            return Err(PlantStop::Diverged {
-                t_s: t1,
-                reason: "the state became non-finite".into(),
-            });
-        }
-        let speed_limit = self.options.divergence_speed;
-        if next.v[0].abs() > speed_limit || next.v[1].abs() > speed_limit {
-            return Err(PlantStop::Diverged {
-                t_s: t1,
-                reason: format!(
-                    "velocity {:?} exceeds divergence_speed = {speed_limit}",
-                    next.v
-                ),
-            });
-        }
-        if distance_to_singularity(next.q[3]) < self.options.singularity_margin {
-            return Err(PlantStop::Singular {
-                t_s: t1,
-                psi: next.q[3],
-                margin: self.options.singularity_margin,
-            });
-        }
+        check_step(&self.options, t1, &mut next)?;
         self.state = next;
         self.step += 1;
         self.disturbance.begin_period(self.step);
         Ok(())
     }
+}
 
-    fn apply_steering_limit(&self, s: &mut RobotState) {
-        let limit = self.options.steering_limit;
-        if limit > 0.0 && s.q[3].abs() > limit {
-            let sign = s.q[3].signum();
-            s.q[3] = sign * limit;
-            if s.v[1] * sign > 0.0 {
-                s.v[1] = 0.0;
-            }
+/// τ through the actuators' optional torque limit.
+#[inline]
+pub fn saturate(options: &PlantOptions, tau: [f64; 2]) -> [f64; 2] {
+    let mut out = tau;
+    for (i, limit) in options.torque_limit.iter().enumerate() {
+        if *limit > 0.0 {
+            out[i] = out[i].clamp(-limit, *limit);
+        }
+    }
+    out
+}
+
+/// The plant's checks of `next`, the integrated state at the end of a period that ends at t1:
+/// the steering limit (a hard stop, applied to `next`), then divergence and the steering
+/// singularity. [`Plant::complete_step`] and the batched offline loop both take a state
+/// through it.
+#[inline]
+pub fn check_step(options: &PlantOptions, t1: f64, next: &mut RobotState) -> Result<(), PlantStop> {
+    apply_steering_limit(options, next);
+    if !next.is_finite() {
+        return Err(PlantStop::Diverged {
+            t_s: t1,
+            reason: "the state became non-finite".into(),
+        });
+    }
+    let speed_limit = options.divergence_speed;
+    if next.v[0].abs() > speed_limit || next.v[1].abs() > speed_limit {
+        return Err(PlantStop::Diverged {
+            t_s: t1,
+            reason: format!(
+                "velocity {:?} exceeds divergence_speed = {speed_limit}",
+                next.v
+            ),
+        });
+    }
+    if distance_to_singularity(next.q[3]) < options.singularity_margin {
+        return Err(PlantStop::Singular {
+            t_s: t1,
+            psi: next.q[3],
+            margin: options.singularity_margin,
+        });
+    }
+    Ok(())
+}
+
+#[inline]
+fn apply_steering_limit(options: &PlantOptions, s: &mut RobotState) {
+    let limit = options.steering_limit;
+    if limit > 0.0 && s.q[3].abs() > limit {
+        let sign = s.q[3].signum();
+        s.q[3] = sign * limit;
+        if s.v[1] * sign > 0.0 {
+            s.v[1] = 0.0;
         }
     }
 }

@@ -18,7 +18,9 @@ pub use contract::inputs::{ResolvedRun, SchedulerChoice, SchedulerKind, COMMAND_
 pub use contract::law::LawKind;
 pub use contract::metrics::{Criterion, Metrics, MetricsAccumulator};
 pub use contract::report::{Outcome, Report, Status};
-pub use contract::scenario::{DisturbanceSpec, PlantOptions, Reference, Scenario, Signal};
+pub use contract::scenario::{
+    DisturbanceSpec, ModelParameters, PlantOptions, Reference, Scenario, Signal,
+};
 pub use contract::trace::{TraceRow, TRACE_HEADER};
 
 /// Exit codes of DESIGN.md §7 for an error that reached a binary's edge: 2 for bad input (a

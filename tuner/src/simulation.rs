@@ -176,14 +176,7 @@ impl<'s> ClosedLoop<'s> {
             .controller
             .compute_with_reference(sample.step, &sample.sensed(), v_d);
         if !out.is_finite() {
-            self.outcome = Some(Outcome {
-                status: Status::Diverged,
-                message: format!(
-                    "the law produced a non-finite torque at t = {:.3} s",
-                    sample.t_s
-                ),
-                t_s: sample.t_s,
-            });
+            self.outcome = Some(non_finite_law(sample.t_s));
             return None;
         }
         self.metrics
@@ -224,12 +217,7 @@ impl<'s> ClosedLoop<'s> {
             return;
         }
         if self.k + 1 < self.cycles && after_cycle(&self.metrics) == Continue::Stop {
-            let t_s = self.plant.time();
-            self.outcome = Some(Outcome {
-                status: Status::Aborted,
-                message: format!("stopped by the caller at t = {t_s:.3} s"),
-                t_s,
-            });
+            self.outcome = Some(stopped_by_caller(self.plant.time()));
         }
         self.k += 1;
     }
@@ -238,17 +226,40 @@ impl<'s> ClosedLoop<'s> {
         let cycles = self.cycles;
         let dt = self.setup.scenario.dt_s;
         SimulationRun {
-            outcome: self.outcome.unwrap_or_else(|| Outcome {
-                status: Status::Completed,
-                message: format!("completed {cycles} periods"),
-                t_s: cycles as f64 * dt,
-            }),
+            outcome: self.outcome.unwrap_or_else(|| completed(cycles, dt)),
             metrics: self.metrics.finish(),
             cycles: self.plant.step_index(),
             trace: self.trace,
             gain_updates: self.updates,
             faults: self.monitor.records().to_vec(),
         }
+    }
+}
+
+/// The outcome of a run that reached its horizon of `cycles` periods of `dt`.
+pub(crate) fn completed(cycles: u64, dt: f64) -> Outcome {
+    Outcome {
+        status: Status::Completed,
+        message: format!("completed {cycles} periods"),
+        t_s: cycles as f64 * dt,
+    }
+}
+
+/// The outcome of a run its caller stopped at t_s ([`Continue::Stop`]).
+pub(crate) fn stopped_by_caller(t_s: f64) -> Outcome {
+    Outcome {
+        status: Status::Aborted,
+        message: format!("stopped by the caller at t = {t_s:.3} s"),
+        t_s,
+    }
+}
+
+/// The outcome of a run whose law produced a non-finite torque or σ at t_s.
+pub(crate) fn non_finite_law(t_s: f64) -> Outcome {
+    Outcome {
+        status: Status::Diverged,
+        message: format!("the law produced a non-finite torque at t = {t_s:.3} s"),
+        t_s,
     }
 }
 

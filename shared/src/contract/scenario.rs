@@ -231,6 +231,45 @@ impl PlantOptions {
     }
 }
 
+/// Tab. 1's parameters as the controller's law models them (the M, V_m and N of eq. 13 it
+/// inverts in eq. 27), where they differ from the plant's: a sweep over model uncertainty draws
+/// the plant's and leaves the law on the nominal ones.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelParameters {
+    /// I_θ (kg m²).
+    pub inertia_body: f64,
+    /// I_w (kg m²).
+    pub inertia_wheel: f64,
+    /// m (kg).
+    pub mass: f64,
+    /// d (m).
+    pub wheelbase: f64,
+    /// a (m).
+    pub wheel_radius: f64,
+}
+
+impl ModelParameters {
+    /// The parameters of `plant`: a model that is exact.
+    pub fn of(plant: &PlantOptions) -> Self {
+        Self {
+            inertia_body: plant.inertia_body,
+            inertia_wheel: plant.inertia_wheel,
+            mass: plant.mass,
+            wheelbase: plant.wheelbase,
+            wheel_radius: plant.wheel_radius,
+        }
+    }
+
+    pub fn validate(&self) -> Result<(), FieldError> {
+        require_positive("inertia_body", self.inertia_body)?;
+        require_positive("inertia_wheel", self.inertia_wheel)?;
+        require_positive("mass", self.mass)?;
+        require_positive("wheelbase", self.wheelbase)?;
+        require_positive("wheel_radius", self.wheel_radius)
+    }
+}
+
 /// One additive disturbance d on the velocity dynamics (eq. 14, 42).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
@@ -384,6 +423,9 @@ pub struct Scenario {
     pub initial: InitialState,
     #[serde(default)]
     pub plant: PlantOptions,
+    /// The plant as the controller's law models it; absent, the law models it exactly.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<ModelParameters>,
     #[serde(default)]
     pub disturbance: Vec<DisturbanceSpec>,
     /// Faults injected during the run (see [`crate::contract::faults`]), in time order once validated.
@@ -455,11 +497,28 @@ impl Scenario {
             require_finite(&format!("initial.v[{i}]"), *v)?;
         }
         self.plant.validate().map_err(|e| e.within("plant"))?;
+        if let Some(model) = &self.model {
+            model.validate().map_err(|e| e.within("model"))?;
+        }
         for (i, d) in self.disturbance.iter().enumerate() {
             d.validate(self.duration_s)
                 .map_err(|e| e.within(&format!("disturbance[{i}]")))?;
         }
         validate_faults(&self.fault, self.duration_s)
+    }
+
+    /// The plant as the controller's law models it: the plant's options with
+    /// [`Scenario::model`]'s parameters, or the plant itself.
+    pub fn modelled_plant(&self) -> PlantOptions {
+        let mut plant = self.plant;
+        if let Some(m) = &self.model {
+            plant.inertia_body = m.inertia_body;
+            plant.inertia_wheel = m.inertia_wheel;
+            plant.mass = m.mass;
+            plant.wheelbase = m.wheelbase;
+            plant.wheel_radius = m.wheel_radius;
+        }
+        plant
     }
 
     /// The faults that act on the physics (what the plant and `tuner sim` inject).

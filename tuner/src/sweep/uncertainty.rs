@@ -13,7 +13,7 @@ use serde::de::{self, Deserializer, MapAccess, Visitor};
 use serde::{Deserialize, Serialize, Serializer};
 use shared::contract::config::parse_toml;
 use shared::contract::faults::{Fault, MAX_TORQUE_DELAY_S};
-use shared::{ConfigError, DisturbanceSpec, FieldError, Scenario};
+use shared::{ConfigError, DisturbanceSpec, FieldError, ModelParameters, Scenario};
 use std::collections::BTreeMap;
 use std::fmt;
 use std::path::Path;
@@ -587,6 +587,11 @@ fn apply(
 ) -> Scenario {
     let get = |name: &str| values.get(name).copied();
     let mut s = nominal.clone();
+    // The law keeps the model it had: a drawn parameter is the plant's error, not the law's.
+    let drawn_plant = values.keys().any(|name| name.starts_with("plant."));
+    if drawn_plant && s.model.is_none() {
+        s.model = Some(ModelParameters::of(&s.plant));
+    }
     let p = &mut s.plant;
     for (name, field) in [
         ("plant.mass", &mut p.mass),
@@ -732,6 +737,9 @@ mod tests {
         assert_eq!(s.plant.wheelbase, v("plant.wheelbase"));
         assert_eq!(s.plant.wheel_radius, v("plant.wheel_radius"));
         assert_ne!(s.plant.mass, n.plant.mass);
+        // The plant is drawn, the law's model stays the nominal one.
+        assert_eq!(s.model, Some(ModelParameters::of(&n.plant)));
+        assert_eq!(s.modelled_plant(), n.plant);
         let DisturbanceSpec::Paper { gain, omega } = s.disturbance[0] else {
             panic!("{:?}", s.disturbance)
         };

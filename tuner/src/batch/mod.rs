@@ -22,6 +22,8 @@
 //!
 //! Single-threaded: a caller with many setups parallelises over chunks of them.
 
+mod plain;
+
 use crate::simulation::{ClosedLoop, Continue, SimulationRun, SimulationSetup};
 use controller::ReferenceMemo;
 use plant::lanes::{integrate_zoh_lanes, Integrated, LaneConstants, LanePeriod, LaneStates, LANES};
@@ -33,6 +35,9 @@ use shared::{FieldError, MetricsAccumulator};
 /// division a stage in vector code against three in scalar code, which the latency of the
 /// divisions orders one after the other), so they are used whatever the number running.
 const SCALAR_BELOW: usize = 2;
+
+/// Each setup's result, by index, once it has one.
+type Results = Vec<Option<Result<SimulationRun, FieldError>>>;
 
 /// [`simulate`](crate::simulate) of every setup: element i equals `simulate(&setups[i])`.
 pub fn simulate_batch(setups: &[SimulationSetup]) -> Vec<Result<SimulationRun, FieldError>> {
@@ -47,9 +52,11 @@ pub fn simulate_batch_while(
     setups: &[SimulationSetup],
     mut after_cycle: impl FnMut(usize, &MetricsAccumulator) -> Continue,
 ) -> Vec<Result<SimulationRun, FieldError>> {
-    let mut results: Vec<Option<Result<SimulationRun, FieldError>>> =
-        (0..setups.len()).map(|_| None).collect();
-    let mut pending = setups.iter().enumerate();
+    let mut results: Results = (0..setups.len()).map(|_| None).collect();
+    let (plain, other): (Vec<usize>, Vec<usize>) =
+        (0..setups.len()).partition(|&i| plain::is_plain(&setups[i]));
+    plain::simulate_plain(setups, &plain, &mut after_cycle, &mut results);
+    let mut pending = other.into_iter().map(|i| (i, &setups[i]));
     let mut lanes: [Option<(usize, ClosedLoop)>; LANES] = std::array::from_fn(|_| None);
     // Whether each lane's run has a disturbance; d stays +0 in the lanes of those without.
     let mut disturbed = [false; LANES];

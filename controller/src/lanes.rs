@@ -1,0 +1,243 @@
+//! The synergetic law for [`LANES`] controllers at once, one per lane of structure-of-arrays
+//! state, for the batched offline loop: [`Controller::compute_with_reference`] of the `sc` law
+//! with fixed gains, every lane to the bit.
+//!
+//! Each lane performs the scalar law's IEEE operations in the scalar law's order (eq. 19, 24,
+//! 27, 28, the model of eq. 13 inverted by [`torque_for_lanes`]); vector add, mul and div
+//! round as their scalar forms do. The sine and cosine of ψ are libm's, lane by lane, as the
+//! scalar law takes them.
+//!
+//! [`Controller::compute_with_reference`]: crate::Controller::compute_with_reference
+
+// A loop over the lane index reads several lane arrays at the same index: that is the form the
+// compiler vectorises.
+#![allow(clippy::needless_range_loop)]
+
+use plant::lanes::{torque_for_lanes, LaneConstants, Lanes, LANES};
+use plant::{ModelConstants, RobotParameters};
+use shared::{FieldError, GainSet, LawKind, Scenario};
+
+/// What the law gives each lane for one period.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LawLanes {
+    pub tau: [Lanes; 2],
+    /// e = V_d − V (eq. 24).
+    pub e: [Lanes; 2],
+    /// σ (eq. 19).
+    pub sigma: [Lanes; 2],
+    /// L = ½σᵀσ (eq. 28).
+    pub lyapunov: Lanes,
+    /// sin ψ and cos ψ of the measured ψ (libm's): an integrator starting from the same ψ may
+    /// take them.
+    pub sin_psi: Lanes,
+    pub cos_psi: Lanes,
+}
+
+/// The `sc` law's state in each lane: gains, macro variables (eq. 19) and the model it
+/// inverts.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SynergeticLanes {
+    model: LaneConstants,
+    k: [Lanes; 2],
+    /// k∘T, as the scalar law multiplies it every period (the same bits once).
+    kt: [Lanes; 2],
+    integral: [Lanes; 2],
+    previous_e: [Lanes; 2],
+    /// The integral's step h for the coming period: 0 before the first (nothing to
+    /// integrate yet), h after it. The loop asks for consecutive steps only.
+    h: Lanes,
+    dt: Lanes,
+}
+
+impl SynergeticLanes {
+    /// Gives lane `lane` a fresh `sc` controller with fixed `gains` on `scenario`, refusing the
+    /// gains [`Controller::new`](crate::Controller::new) refuses.
+    pub fn start(
+        &mut self,
+        lane: usize,
+        gains: GainSet,
+        scenario: &Scenario,
+    ) -> Result<(), FieldError> {
+        shared::validate_gains(LawKind::Sc, &gains, scenario.dt_s)?;
+        let params = RobotParameters::from(&scenario.modelled_plant());
+        self.model.set(lane, &ModelConstants::new(&params));
+        let (k, t) = (gains.k(), gains.t());
+        for i in 0..2 {
+            self.k[i][lane] = k[i];
+            self.kt[i][lane] = k[i] * t[i];
+            self.integral[i][lane] = 0.0;
+            self.previous_e[i][lane] = 0.0;
+        }
+        self.h[lane] = 0.0;
+        self.dt[lane] = scenario.dt_s;
+        Ok(())
+    }
+
+    /// One period of every lane from the measured V and ψ and the reference V_d, V̇_d of the
+    /// lane's step; each lane's next call is its next step. A lane without a controller
+    /// computes on whatever it holds, harmlessly.
+    pub fn compute(
+        &mut self,
+        v: &[Lanes; 2],
+        psi: &Lanes,
+        v_d: &[Lanes; 2],
+        v_d_dot: &[Lanes; 2],
+    ) -> LawLanes {
+        let mut out = LawLanes::default();
+        for i in 0..LANES {
+            // One libm call a lane, as the scalar law makes.
+            (out.sin_psi[i], out.cos_psi[i]) = psi[i].sin_cos();
+        }
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // SAFETY: the CPU supports AVX-512F, checked just above.
+                unsafe { self.law_avx512(v, v_d, v_d_dot, &mut out) };
+                return out;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2, checked just above.
+                unsafe { self.law_avx2(v, v_d, v_d_dot, &mut out) };
+                return out;
+            }
+        }
+        self.law(v, v_d, v_d_dot, &mut out);
+        out
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn law_avx512(
+        &mut self,
+        v: &[Lanes; 2],
+        v_d: &[Lanes; 2],
+        v_d_dot: &[Lanes; 2],
+        out: &mut LawLanes,
+    ) {
+        self.law(v, v_d, v_d_dot, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn law_avx2(
+        &mut self,
+        v: &[Lanes; 2],
+        v_d: &[Lanes; 2],
+        v_d_dot: &[Lanes; 2],
+        out: &mut LawLanes,
+    ) {
+        self.law(v, v_d, v_d_dot, out)
+    }
+
+    /// eq. 24, 19, 27 and 28 in every lane.
+    #[inline(always)]
+    fn law(&mut self, v: &[Lanes; 2], v_d: &[Lanes; 2], v_d_dot: &[Lanes; 2], out: &mut LawLanes) {
+        let mut accel = [[0.0; LANES]; 2];
+        for c in 0..2 {
+            for i in 0..LANES {
+                // I_{k+1} = I_k + h·e_k, then e and σ (eq. 24, 19).
+                self.integral[c][i] += self.h[i] * self.previous_e[c][i];
+                let e = v_d[c][i] - v[c][i];
+                let sigma = self.k[c][i] * e + self.integral[c][i];
+                // eq. 27: the acceleration τ must produce.
+                accel[c][i] = e / self.k[c][i] + sigma / self.kt[c][i] + v_d_dot[c][i];
+                out.e[c][i] = e;
+                out.sigma[c][i] = sigma;
+                self.previous_e[c][i] = e;
+            }
+        }
+        for i in 0..LANES {
+            self.h[i] = self.dt[i];
+            out.lyapunov[i] =
+                0.5 * (out.sigma[0][i] * out.sigma[0][i] + out.sigma[1][i] * out.sigma[1][i]);
+        }
+        out.tau = torque_for_lanes(&self.model, &out.sin_psi, &out.cos_psi, v, &accel);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Controller;
+    use plant::RobotState;
+
+    #[test]
+    fn every_lane_equals_the_scalar_law_to_the_bit() {
+        let mut scenarios = Vec::new();
+        for lane in 0..LANES {
+            let mut s = Scenario::resolve("slalom").unwrap();
+            let x = lane as f64;
+            s.plant.mass *= 1.0 + 0.03 * x;
+            s.plant.wheelbase *= 1.0 - 0.02 * x;
+            if lane % 2 == 1 {
+                // The law's model is off: it must invert the nominal one.
+                s.model = Some(shared::ModelParameters::of(
+                    &Scenario::resolve("slalom").unwrap().plant,
+                ));
+            }
+            s.dt_s = if lane == 3 { 2e-3 } else { 1e-3 };
+            scenarios.push(s);
+        }
+        let gains: Vec<GainSet> = (0..LANES)
+            .map(|l| {
+                GainSet::new(
+                    10.0 + 50.0 * l as f64,
+                    500.0 - l as f64,
+                    0.005 + 0.01 * l as f64,
+                    0.1,
+                )
+            })
+            .collect();
+        let mut lanes = SynergeticLanes::default();
+        let mut scalar: Vec<Controller> = Vec::new();
+        for lane in 0..LANES {
+            lanes.start(lane, gains[lane], &scenarios[lane]).unwrap();
+            scalar.push(Controller::new(LawKind::Sc, gains[lane], &scenarios[lane]).unwrap());
+        }
+        for step in 0..50u64 {
+            let (mut v, mut psi, mut v_d, mut v_d_dot) = (
+                [[0.0; LANES]; 2],
+                [0.0; LANES],
+                [[0.0; LANES]; 2],
+                [[0.0; LANES]; 2],
+            );
+            let mut states = Vec::new();
+            for lane in 0..LANES {
+                let x = (step as f64 * 0.37 + lane as f64).sin();
+                let state = RobotState {
+                    q: [0.0, 0.0, 0.0, 0.3 * x, 0.0],
+                    v: [1.0 + 0.1 * x, -0.2 * x + if lane == 5 { -0.0 } else { 0.0 }],
+                };
+                v[0][lane] = state.v[0];
+                v[1][lane] = state.v[1];
+                psi[lane] = state.q[3];
+                let reference = scalar[lane].reference_at(step);
+                for c in 0..2 {
+                    v_d[c][lane] = reference.0[c];
+                    v_d_dot[c][lane] = reference.1[c];
+                }
+                states.push((state, reference));
+            }
+            let out = lanes.compute(&v, &psi, &v_d, &v_d_dot);
+            for (lane, (state, reference)) in states.iter().enumerate() {
+                let want = scalar[lane].compute_with_reference(step, state, *reference);
+                let got = (
+                    [out.tau[0][lane], out.tau[1][lane]],
+                    [out.e[0][lane], out.e[1][lane]],
+                    [out.sigma[0][lane], out.sigma[1][lane]],
+                    out.lyapunov[lane],
+                );
+                assert_eq!(
+                    format!("{got:?}"),
+                    format!("{:?}", (want.tau, want.e, want.sigma, want.lyapunov)),
+                    "lane {lane}, step {step}"
+                );
+                let angle = scalar[lane].steering_angle().unwrap();
+                assert_eq!(
+                    (out.sin_psi[lane].to_bits(), out.cos_psi[lane].to_bits()),
+                    (angle.sin.to_bits(), angle.cos.to_bits())
+                );
+            }
+        }
+    }
+}
