@@ -163,7 +163,20 @@ fn setups() -> Vec<SimulationSetup> {
         ),
         setup(paper, LawKind::Sc, GainSet::PAPER_DEFAULT),
         delayed(false),
+        setup(mismatched(), LawKind::Sc, GainSet::new(500.0, 500.0, 0.01, 0.01)),
     ]
+}
+
+/// The plant off by some percent from the model the law inverts (a sweep's draw), with a
+/// steering limit the slalom runs into.
+fn mismatched() -> Scenario {
+    let mut s = scenario("slalom");
+    s.model = Some(shared::ModelParameters::of(&s.plant));
+    s.plant.mass *= 1.2;
+    s.plant.inertia_body *= 0.8;
+    s.plant.wheelbase *= 1.1;
+    s.plant.steering_limit = 0.2;
+    s
 }
 
 /// `{:?}` prints every f64 so that it reads back bit for bit, signed zeros included: equal
@@ -212,6 +225,9 @@ fn a_batch_equals_the_scalar_loop_bit_for_bit() {
         "the law asks for more than the actuators give: {peak}"
     );
     assert!(batch[8].as_ref().unwrap().gain_updates.applied > 0);
+    let limited = batch[16].as_ref().unwrap();
+    let steering = limited.trace.iter().map(|r| r.pose[3].abs()).fold(0.0, f64::max);
+    assert_eq!(steering, 0.2, "the steering limit stopped ψ");
 }
 
 #[test]
@@ -239,9 +255,18 @@ fn the_fail_safe_engages_in_a_batched_run() {
 
 #[test]
 fn a_batch_with_early_stops_equals_simulate_while() {
-    let setups = setups();
+    for traced in [true, false] {
+        let mut setups = setups();
+        for s in &mut setups {
+            s.record_trace = traced;
+        }
+        early_stops_equal_simulate_while(&setups);
+    }
+}
+
+fn early_stops_equal_simulate_while(setups: &[SimulationSetup]) {
     let stop_after = |i: usize| 50 + 977 * i as u64;
-    let batch = simulate_batch_while(&setups, |i, m| {
+    let batch = simulate_batch_while(setups, |i, m| {
         if m.samples() >= stop_after(i) {
             Continue::Stop
         } else {
