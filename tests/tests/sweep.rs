@@ -128,6 +128,14 @@ fn seeds_and_thread_counts_do_what_they_say() {
     let file = root
         .join("a")
         .join(worst["scenario_file"].as_str().unwrap());
+    // It replays the draw's mismatch: the plant as drawn, the law's model the nominal one.
+    let drawn = shared::Scenario::parse("worst", &std::fs::read_to_string(&file).unwrap()).unwrap();
+    let nominal = shared::Scenario::resolve("slalom").unwrap();
+    assert_eq!(
+        drawn.model,
+        Some(shared::ModelParameters::of(&nominal.plant))
+    );
+    assert_ne!(drawn.plant.mass, nominal.plant.mass);
     let sim = root.join("worst-sim");
     let out = run(
         "tuner",

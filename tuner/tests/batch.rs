@@ -163,7 +163,11 @@ fn setups() -> Vec<SimulationSetup> {
         ),
         setup(paper, LawKind::Sc, GainSet::PAPER_DEFAULT),
         delayed(false),
-        setup(mismatched(), LawKind::Sc, GainSet::new(500.0, 500.0, 0.01, 0.01)),
+        setup(
+            mismatched(),
+            LawKind::Sc,
+            GainSet::new(500.0, 500.0, 0.01, 0.01),
+        ),
     ]
 }
 
@@ -226,7 +230,11 @@ fn a_batch_equals_the_scalar_loop_bit_for_bit() {
     );
     assert!(batch[8].as_ref().unwrap().gain_updates.applied > 0);
     let limited = batch[16].as_ref().unwrap();
-    let steering = limited.trace.iter().map(|r| r.pose[3].abs()).fold(0.0, f64::max);
+    let steering = limited
+        .trace
+        .iter()
+        .map(|r| r.pose[3].abs())
+        .fold(0.0, f64::max);
     assert_eq!(steering, 0.2, "the steering limit stopped ψ");
 }
 

@@ -1,24 +1,25 @@
 //! The offline closed loop for many runs at once: [`simulate_batch`] and
 //! [`simulate_batch_while`] give each setup the [`SimulationRun`] that
 //! [`simulate`](crate::simulate) and [`simulate_while`](crate::simulate_while) give it, bit for
-//! bit, at about half the instructions per run (BENCHMARKS.md, "The batched offline loop").
+//! bit, at a fraction of the instructions per run (BENCHMARKS.md, "The batched offline loop"
+//! and the rounds after it).
 //!
-//! The plants of up to [`LANES`] runs are integrated together, one run per lane of
-//! structure-of-arrays state ([`plant::lanes`]), which performs every lane's RK4 stages (eq. 1,
-//! 13, 14; DESIGN.md §2) in the scalar integrator's operation order. Everything else a cycle
-//! does (the law, the fuzzy schedule, the sensor, actuator and disturbance faults, the
-//! fail-safe, the fault monitor, the metrics, the trace) is the scalar loop's own code, run per
-//! lane ([`ClosedLoop`]). A run that ends (completed, diverged, singular, stopped) hands its
-//! lane to the next setup, so the lanes stay full until the setups run out.
+//! Plain runs (the `sc` law with one gain set, no trace, no disturbance, actuator faults only:
+//! what sweeps and GWO run) go through `plain`, which runs the law and the plant of up to
+//! [`LANES`] runs in vector lanes. Every other setup goes through the loop below, where the
+//! plants are integrated together, one run per lane of structure-of-arrays state
+//! ([`plant::lanes`]), which performs every lane's RK4 stages (eq. 1, 13, 14; DESIGN.md §2) in
+//! the scalar integrator's operation order, and everything else a cycle does (the law, the
+//! fuzzy schedule, the sensor, actuator and disturbance faults, the fail-safe, the fault
+//! monitor, the metrics, the trace) is the scalar loop's own code, run per lane
+//! ([`ClosedLoop`]). In both, a run that ends (completed, diverged, singular, stopped) hands
+//! its lane to the next setup, so the lanes stay full until the setups run out.
 //!
-//! Any setup may be batched, none falls back to a separate path: the runs may differ in
-//! scenario (plant parameters, period, horizon, disturbances, faults, initial state), law, gains
-//! and schedule. A period with no tracing lane integrates ψ and V alone
-//! ([`Integrated::SteeringAndVelocities`]: the pose feeds nothing back). Only the plant is in
-//! lanes, so the batch saves on the plant alone: the law
-//! (`sc-discrete`'s Newton iterations on the RK4 map included) and the fuzzy scheduler cost what
-//! they cost in the scalar loop. Process faults are ignored, as
-//! [`simulate`](crate::simulate) ignores them.
+//! Any setup may be batched: the runs may differ in scenario (plant parameters, the law's
+//! model, period, horizon, disturbances, faults, initial state), law, gains and schedule. A
+//! period with no tracing lane integrates ψ and V alone ([`Integrated::SteeringAndVelocities`]:
+//! the pose feeds nothing back). Process faults are ignored, as [`simulate`](crate::simulate)
+//! ignores them.
 //!
 //! Single-threaded: a caller with many setups parallelises over chunks of them.
 
