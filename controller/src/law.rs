@@ -27,13 +27,7 @@ impl ReferenceMemo {
     /// [`Controller::reference_at`] of `controller` at `step`.
     #[inline]
     pub fn at(&mut self, controller: &Controller, step: u64) -> ReferenceAt {
-        self.of(&controller.reference, controller.dt, step)
-    }
-
-    /// V_d and V̇_d of `reference` at step k (t = k·h), as [`Controller::reference_at`] of a
-    /// controller with this reference and period h = `dt`.
-    #[inline]
-    pub fn of(&mut self, reference: &Reference, dt: f64, step: u64) -> ReferenceAt {
+        let (reference, dt) = (&controller.reference, controller.dt);
         let entry = &mut self.entries[step as usize % Self::ENTRIES];
         if let Some((r, h, k, value)) = entry {
             if *k == step && *h == dt.to_bits() && r.same_bits(reference) {
@@ -46,9 +40,10 @@ impl ReferenceMemo {
     }
 }
 
-/// V_d and V̇_d of `reference` at step k of period h (t = k·h).
+/// V_d and V̇_d of `reference` at step k of period h (t = k·h): what
+/// [`Controller::reference_at`] gives a controller with this reference and period.
 #[inline]
-fn reference_at(reference: &Reference, h: f64, step: u64) -> ReferenceAt {
+pub fn reference_at(reference: &Reference, h: f64, step: u64) -> ReferenceAt {
     reference.value_and_derivative(step as f64 * h)
 }
 

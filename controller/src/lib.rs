@@ -9,7 +9,7 @@ pub mod process;
 pub mod schedule;
 
 pub use law::{
-    lyapunov, synergetic_law, validate_gains, velocity_error, ControlOutput, Controller, LawKind,
-    MacroVariable, ReferenceAt, ReferenceMemo,
+    lyapunov, reference_at, synergetic_law, validate_gains, velocity_error, ControlOutput,
+    Controller, LawKind, MacroVariable, ReferenceAt, ReferenceMemo,
 };
 pub use schedule::{load_fuzzy_config, scheduled_gains, GainSchedule};

@@ -327,8 +327,14 @@ pub struct RobotState {
 }
 
 impl RobotState {
+    #[inline]
     pub fn is_finite(&self) -> bool {
-        self.q.iter().chain(self.v.iter()).all(|x| x.is_finite())
+        // `&`, not a short-circuiting `all`: seven tests without a branch each (checked every
+        // period).
+        self.q
+            .iter()
+            .chain(&self.v)
+            .fold(true, |ok, x| ok & x.is_finite())
     }
 }
 

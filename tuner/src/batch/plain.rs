@@ -16,11 +16,53 @@ use crate::simulation::{
     SimulationSetup,
 };
 use controller::lanes::SynergeticLanes;
-use controller::{GainSchedule, LawKind, ReferenceMemo};
+use controller::{reference_at, GainSchedule, LawKind, ReferenceAt};
 use plant::lanes::{integrate_zoh_lanes, Integrated, LaneConstants, LanePeriod, LaneStates, LANES};
 use plant::{check_step, saturate, Angle, ModelConstants, PhysicsFaults, RobotParameters};
 use shared::contract::faults::{Fault, FaultMonitor};
-use shared::{MetricsAccumulator, Outcome};
+use shared::{MetricsAccumulator, Outcome, Reference};
+
+/// V_d and V̇_d by reference and step: lanes of one scenario at one step share one libm call a
+/// period (GWO's wolves start together, a sweep's draws differ only in the plant). A run's
+/// reference and period are told apart from the others' once, when it takes a lane; a period
+/// then finds its entry by a group number.
+#[derive(Default)]
+struct ReferenceCache {
+    /// The distinct (reference, h) of the runs so far.
+    groups: Vec<(Reference, u64)>,
+    /// By step, modulo the entries: a run that starts while others are under way does not
+    /// evict theirs.
+    entries: [Option<(usize, u64, ReferenceAt)>; 8],
+}
+
+impl ReferenceCache {
+    /// The group of runs tracking `reference` with period `dt`.
+    fn group(&mut self, reference: &Reference, dt: f64) -> usize {
+        let found = self
+            .groups
+            .iter()
+            .position(|(r, h)| *h == dt.to_bits() && r.same_bits(reference));
+        found.unwrap_or_else(|| {
+            self.groups.push((*reference, dt.to_bits()));
+            self.groups.len() - 1
+        })
+    }
+
+    /// [`reference_at`] of group `group` at `step`.
+    #[inline]
+    fn at(&mut self, group: usize, step: u64) -> ReferenceAt {
+        let entry = &mut self.entries[step as usize % 8];
+        match entry {
+            Some((g, k, value)) if *g == group && *k == step => *value,
+            _ => {
+                let (reference, dt) = &self.groups[group];
+                let value = reference_at(reference, f64::from_bits(*dt), step);
+                *entry = Some((group, step, value));
+                value
+            }
+        }
+    }
+}
 
 /// Whether `setup` is a plain run (see the module's documentation).
 pub(super) fn is_plain(setup: &SimulationSetup) -> bool {
@@ -52,6 +94,8 @@ struct PlainRun<'s> {
     faults: Option<PhysicsFaults>,
     monitor: FaultMonitor,
     outcome: Option<Outcome>,
+    /// Its [`ReferenceCache`] group.
+    reference: usize,
 }
 
 impl PlainRun<'_> {
@@ -86,7 +130,7 @@ pub(super) fn simulate_plain(
     let mut constants = LaneConstants::default();
     let mut states = LaneStates::default();
     let mut period = LanePeriod::default();
-    let mut reference = ReferenceMemo::default();
+    let mut reference = ReferenceCache::default();
     let (mut v_d, mut v_d_dot) = ([[0.0; LANES]; 2], [[0.0; LANES]; 2]);
     loop {
         let mut running = false;
@@ -129,11 +173,11 @@ pub(super) fn simulate_plain(
                     faults: (!faults.is_empty()).then_some(faults),
                     monitor: FaultMonitor::for_scenario(scenario),
                     outcome: None,
+                    reference: reference.group(&scenario.reference, scenario.dt_s),
                 });
             }
             if let Some(run) = slot {
-                let s = &run.setup.scenario;
-                let (value, derivative) = reference.of(&s.reference, s.dt_s, run.step);
+                let (value, derivative) = reference.at(run.reference, run.step);
                 for c in 0..2 {
                     v_d[c][lane] = value[c];
                     v_d_dot[c][lane] = derivative[c];
