@@ -596,6 +596,43 @@ mod tests {
     }
 
     #[test]
+    fn a_scenario_may_give_the_law_a_model_other_than_its_plant() {
+        let model = "[model]\ninertia_body = 1.35\ninertia_wheel = 0.005\nmass = 25.0\nwheelbase = 0.2\nwheel_radius = 0.1\n";
+        let text = format!("{}\n{model}", BUILTIN_SCENARIOS[0].1)
+            .replace("[plant]\n", "[plant]\nmass = 30.0\n");
+        let s = Scenario::parse("s.toml", &text).unwrap();
+        assert_eq!(s.plant.mass, 30.0);
+        let modelled = s.modelled_plant();
+        assert_eq!(modelled.mass, 25.0);
+        assert_eq!(
+            PlantOptions {
+                mass: 30.0,
+                ..modelled
+            },
+            s.plant
+        );
+        // Written back (a sweep's worst draw, the supervisor's copy for the processes) it reads
+        // the same.
+        let again = Scenario::parse("again.toml", &toml::to_string(&s).unwrap()).unwrap();
+        assert_eq!(again, s);
+        // Without a [model] the law models the plant.
+        let plain = Scenario::resolve("slalom").unwrap();
+        assert_eq!(plain.model, None);
+        assert_eq!(plain.modelled_plant(), plain.plant);
+        for (bad, field) in [
+            (model.replace("mass = 25.0", "mass = -1.0"), "model.mass"),
+            (
+                model.replace("wheel_radius = 0.1\n", ""),
+                "model.wheel_radius",
+            ),
+        ] {
+            let err = Scenario::parse("s.toml", &format!("{}\n{bad}", BUILTIN_SCENARIOS[0].1))
+                .unwrap_err();
+            assert_eq!(err.field, field, "{err}");
+        }
+    }
+
+    #[test]
     fn unknown_name_lists_the_builtins() {
         let err = Scenario::resolve("slalon").unwrap_err();
         assert!(err.reason.contains("slalom-disturbed"), "{err}");
