@@ -13,6 +13,7 @@
 // compiler vectorises.
 #![allow(clippy::needless_range_loop)]
 
+use crate::law::{lyapunov, synergetic_acceleration, velocity_error, MacroVariable};
 use plant::lanes::{torque_for_lanes, LaneConstants, Lanes, LANES};
 use plant::{ModelConstants, RobotParameters};
 use shared::{FieldError, GainSet, LawKind, Scenario};
@@ -39,8 +40,7 @@ pub struct LawLanes {
 pub struct SynergeticLanes {
     model: LaneConstants,
     k: [Lanes; 2],
-    /// k∘T, as the scalar law multiplies it every period (the same bits once).
-    kt: [Lanes; 2],
+    t: [Lanes; 2],
     integral: [Lanes; 2],
     previous_e: [Lanes; 2],
     /// The integral's step h for the coming period: 0 before the first (nothing to
@@ -64,7 +64,7 @@ impl SynergeticLanes {
         let (k, t) = (gains.k(), gains.t());
         for i in 0..2 {
             self.k[i][lane] = k[i];
-            self.kt[i][lane] = k[i] * t[i];
+            self.t[i][lane] = t[i];
             self.integral[i][lane] = 0.0;
             self.previous_e[i][lane] = 0.0;
         }
@@ -133,23 +133,27 @@ impl SynergeticLanes {
     #[inline(always)]
     fn law(&mut self, v: &[Lanes; 2], v_d: &[Lanes; 2], v_d_dot: &[Lanes; 2], out: &mut LawLanes) {
         let mut accel = [[0.0; LANES]; 2];
-        for c in 0..2 {
-            for i in 0..LANES {
-                // I_{k+1} = I_k + h·e_k, then e and σ (eq. 24, 19).
-                self.integral[c][i] += self.h[i] * self.previous_e[c][i];
-                let e = v_d[c][i] - v[c][i];
-                let sigma = self.k[c][i] * e + self.integral[c][i];
-                // eq. 27: the acceleration τ must produce.
-                accel[c][i] = e / self.k[c][i] + sigma / self.kt[c][i] + v_d_dot[c][i];
-                out.e[c][i] = e;
-                out.sigma[c][i] = sigma;
-                self.previous_e[c][i] = e;
-            }
-        }
+        // The scalar law's functions, lane by lane: the loop vectorises them.
+        let pair = |x: &[Lanes; 2], i: usize| [x[0][i], x[1][i]];
         for i in 0..LANES {
+            // I_{k+1} = I_k + h·e_k, then e and σ (eq. 24, 19).
+            let mut macro_variable = MacroVariable {
+                integral: pair(&self.integral, i),
+            };
+            macro_variable.advance(self.h[i], pair(&self.previous_e, i));
+            let e = velocity_error(pair(v_d, i), pair(v, i));
+            let k = pair(&self.k, i);
+            let sigma = macro_variable.sigma(k, e);
+            let a = synergetic_acceleration(e, sigma, pair(v_d_dot, i), k, pair(&self.t, i));
+            for c in 0..2 {
+                self.integral[c][i] = macro_variable.integral[c];
+                self.previous_e[c][i] = e[c];
+                accel[c][i] = a[c];
+                out.e[c][i] = e[c];
+                out.sigma[c][i] = sigma[c];
+            }
+            out.lyapunov[i] = lyapunov(sigma);
             self.h[i] = self.dt[i];
-            out.lyapunov[i] =
-                0.5 * (out.sigma[0][i] * out.sigma[0][i] + out.sigma[1][i] * out.sigma[1][i]);
         }
         out.tau = torque_for_lanes(&self.model, &out.sin_psi, &out.cos_psi, v, &accel);
     }

@@ -93,12 +93,24 @@ pub fn synergetic_law(
     v_d_dot: [f64; 2],
     gains: &GainSet,
 ) -> [f64; 2] {
-    let (k, t) = (gains.k(), gains.t());
-    let accel = [
+    let accel = synergetic_acceleration(e, sigma, v_d_dot, gains.k(), gains.t());
+    dynamics.torque_for(accel, v)
+}
+
+/// The acceleration eq. 27 asks of the robot: e/k + σ/(k∘T) + V̇_d, which τ = B⁻¹[… + AV]
+/// produces.
+#[inline(always)]
+pub fn synergetic_acceleration(
+    e: [f64; 2],
+    sigma: [f64; 2],
+    v_d_dot: [f64; 2],
+    k: [f64; 2],
+    t: [f64; 2],
+) -> [f64; 2] {
+    [
         e[0] / k[0] + sigma[0] / (k[0] * t[0]) + v_d_dot[0],
         e[1] / k[1] + sigma[1] / (k[1] * t[1]) + v_d_dot[1],
-    ];
-    dynamics.torque_for(accel, v)
+    ]
 }
 
 /// A controller: a law, its gains, its macro variables and the model it inverts.

@@ -209,11 +209,7 @@ impl Default for PlantOptions {
 
 impl PlantOptions {
     pub fn validate(&self) -> Result<(), FieldError> {
-        require_positive("inertia_body", self.inertia_body)?;
-        require_positive("inertia_wheel", self.inertia_wheel)?;
-        require_positive("mass", self.mass)?;
-        require_positive("wheelbase", self.wheelbase)?;
-        require_positive("wheel_radius", self.wheel_radius)?;
+        ModelParameters::of(self).validate()?;
         require_positive("singularity_margin", self.singularity_margin)?;
         if self.singularity_margin >= std::f64::consts::FRAC_PI_2 {
             return Err(FieldError::new("singularity_margin", "must be below π/2"));
