@@ -145,12 +145,13 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<i32> {
         announcements: Announcements::default(),
         measurement: LoopMeasurement::default(),
     };
-    let answered = lp.run(&node).context("controller loop")?;
+    let states = lp.run(&node).context("controller loop")?;
     let (memory, loop_sent) = lp.measurement.finish(lp.samples_sent());
     let report = LoopReport::Controller {
         allocations: memory.system_allocations,
         samples_sent: loop_sent,
-        states_answered: answered,
+        states_answered: states.answered,
+        states_unanswered: states.unanswered,
     };
     lp.announce_tally()?;
     lp.ports.events.send(EventSample::with_args(
@@ -166,9 +167,20 @@ pub fn run(args: &ControllerArgs) -> anyhow::Result<i32> {
         0.0,
         "controller stopped",
     ))?;
-    tracing::info!("controller: answered {answered} states; loop: {memory}");
+    tracing::info!(
+        "controller: answered {} states, left {} unanswered; loop: {memory}",
+        states.answered,
+        states.unanswered
+    );
     log_pool_use("controller");
     Ok(0)
+}
+
+/// What the loop answered of the states the plant published.
+#[derive(Debug, Default)]
+struct StatesAnswered {
+    answered: u64,
+    unanswered: u64,
 }
 
 /// Gain sets that arrived for the cycle answering state `seq`.
@@ -217,14 +229,14 @@ impl ControllerLoop {
         self.ports.torque.next_seq() + self.ports.events.next_seq()
     }
 
-    fn run(&mut self, node: &StackNode) -> anyhow::Result<u64> {
-        let mut answered = 0u64;
+    fn run(&mut self, node: &StackNode) -> anyhow::Result<StatesAnswered> {
+        let mut states = StatesAnswered::default();
         let mut last_state_seq = None;
         loop {
             if ipc::termination_requested(node) {
-                return Ok(answered);
+                return Ok(states);
             }
-            let Some((state, _skipped)) = self.ports.state.take_latest()? else {
+            let Some((state, _superseded)) = self.ports.state.take_latest()? else {
                 // An interrupted wait (a signal) is fine: the loop re-checks termination.
                 let _ = self
                     .ports
@@ -234,13 +246,19 @@ impl ControllerLoop {
                 continue;
             };
             let receive_ns = monotonic_ns();
+            // Counted from the sequence, not from what was queued: a sample the queue dropped
+            // is as unanswered as one a newer state superseded. A restarted controller counts
+            // from the first state it saw.
+            if let Some(last) = last_state_seq {
+                states.unanswered += state.seq.saturating_sub(last + 1);
+            }
             if state.is_final() {
-                return Ok(answered);
+                return Ok(states);
             }
             self.start_cycle(state.seq, last_state_seq, state.t_s, node)?;
             last_state_seq = Some(state.seq);
             self.answer(&state, receive_ns)?;
-            answered += 1;
+            states.answered += 1;
             let sent = self.samples_sent();
             self.measurement.cycle_done(sent)?;
         }

@@ -328,7 +328,15 @@ fn realtime_run_records_every_state_gap_free_and_a_complete_report() {
         "recorded = published"
     );
     assert_eq!(r["samples"]["recorded"], published);
-    assert!(torques * 10 >= published_states * 9, "most states answered");
+    // Every state but the final one is answered or counted as unanswered by the controller's own
+    // loop (how many depends on how the host scheduled it, so the count is not bounded here).
+    let unanswered = r["timing"]["states_unanswered"].as_u64().unwrap();
+    assert_eq!(
+        torques + unanswered + 1,
+        published_states,
+        "{torques} torques + {unanswered} unanswered states + the final one = the states published"
+    );
+    assert!(torques > 0);
 }
 
 #[test]

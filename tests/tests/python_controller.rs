@@ -255,6 +255,14 @@ fn in_realtime_the_python_controller_keeps_up_and_takes_gain_handovers() {
         share >= 0.95 * rust_share,
         "python answered {share:.3} of {states} states, ours {rust_share:.3} of {rust_states}"
     );
+    // The Python loop counts what it left unanswered as ours does (report.json's figure).
+    let torques = mcap_messages(dir)["/torque"].len() as u64;
+    let unanswered = r["timing"]["states_unanswered"].as_u64().unwrap();
+    assert_eq!(
+        torques + unanswered + 1,
+        states as u64,
+        "{torques} torques + {unanswered} unanswered + the final state"
+    );
     let k1 = trace(dir).column("k1");
     assert!(k1.contains(&400.0), "the handed-over set is in the trace");
     assert!(!k1.contains(&0.0001));

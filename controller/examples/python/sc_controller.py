@@ -413,11 +413,12 @@ class ControllerLoop:
         self.reported_non_finite = False
 
     def run(self):
-        answered = 0
+        """Answers states until the final one; returns (answered, unanswered)."""
+        answered = unanswered = 0
         last_state_seq = None
         while True:
             if TERMINATION["requested"]:
-                return answered
+                return answered, unanswered
             self.ports.state_listener.try_wait()
             states = Ports.take_all(self.ports.state, StateSample)
             if not states:
@@ -426,8 +427,11 @@ class ControllerLoop:
             # Realtime: only the newest state matters; lockstep sends one at a time.
             state = states[-1]
             receive_ns = monotonic_ns()
+            # From the sequence: a state the queue dropped is as unanswered as a superseded one.
+            if last_state_seq is not None:
+                unanswered += max(0, state.seq - last_state_seq - 1)
             if state.flags & StateSample.FLAG_FINAL:
-                return answered
+                return answered, unanswered
             self.start_cycle(state.seq, last_state_seq, state.t_s)
             last_state_seq = state.seq
             self.answer(state, receive_ns)
@@ -584,10 +588,11 @@ def main():
         ports.send_event(STARTED, ROLE_CONTROLLER, [0.0] * 4, 0.0, request_realtime(env))
     loop = ControllerLoop(ports, controller, env.get("CLMR_AWAIT_SCHEDULED_GAINS") == "1")
     sent_before = ports.torque_seq + ports.events_seq
-    answered = loop.run()
+    answered, unanswered = loop.run()
     sent = ports.torque_seq + ports.events_seq - sent_before
     # CPython allocates per object: this loop does not count its allocations and reports 0.
-    ports.send_event(STOPPED, ROLE_CONTROLLER, [0.0, float(sent), float(answered), 0.0], 0.0,
+    ports.send_event(STOPPED, ROLE_CONTROLLER,
+                     [0.0, float(sent), float(answered), float(unanswered)], 0.0,
                      "controller stopped (python)")
     ports.close()
     return 0

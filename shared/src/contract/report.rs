@@ -76,6 +76,10 @@ pub struct Timing {
     pub controller_compute_us: Percentiles,
     pub deadline_misses: u64,
     pub failsafe_cycles: u64,
+    /// States the controller never answered, as its loop counted them: a controller that woke
+    /// late answers the newest queued state only. `None` if it did not report.
+    #[serde(default)]
+    pub states_unanswered: Option<u64>,
     pub realtime: RealtimeGranted,
     /// System-allocator calls inside the plant's and the controller's loops after start-up (both
     /// processes count them with a counting global allocator), and the blocks their pool served

@@ -90,6 +90,16 @@ impl ChildReports {
         }
     }
 
+    /// The states the controller's loop left unanswered, from its Stopped event.
+    pub fn states_unanswered(&self) -> Option<u64> {
+        match self.controller_stopped {
+            Some(LoopReport::Controller {
+                states_unanswered, ..
+            }) => Some(states_unanswered),
+            _ => None,
+        }
+    }
+
     /// Their loops' page faults, from their LoopMemory events.
     pub fn loop_page_faults(&self) -> LoopPageFaults {
         let faults = |m: &Option<LoopMemory>| {
@@ -248,6 +258,7 @@ impl Collector {
             .unwrap_or(0);
         self.timing.report(
             deadline_misses,
+            self.children.states_unanswered(),
             realtime,
             self.children.loop_allocations(),
             self.children.loop_page_faults(),
@@ -273,6 +284,7 @@ mod tests {
             allocations: 1999,
             samples_sent: 1998,
             states_answered: 1998,
+            states_unanswered: 3,
         };
         let mut children = ChildReports::default();
         for report in [plant, controller] {
@@ -286,6 +298,7 @@ mod tests {
             }
         }
         assert!(children.both_stopped());
+        assert_eq!(children.states_unanswered(), Some(3));
         let allocations = children.loop_allocations();
         assert_eq!(
             (allocations.plant, allocations.plant_samples_sent),

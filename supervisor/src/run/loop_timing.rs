@@ -119,6 +119,7 @@ impl LoopTiming {
     pub fn report(
         &self,
         deadline_misses: u64,
+        states_unanswered: Option<u64>,
         realtime: RealtimeGranted,
         loop_allocations: LoopAllocations,
         loop_page_faults: LoopPageFaults,
@@ -130,6 +131,7 @@ impl LoopTiming {
             controller_compute_us: self.compute.percentiles_us(),
             deadline_misses,
             failsafe_cycles: self.failsafe_cycles,
+            states_unanswered,
             realtime,
             loop_allocations,
             loop_page_faults,

@@ -166,9 +166,10 @@ fn print_timing(report: &Report) {
     };
     let a = &t.loop_allocations;
     println!(
-        "deadline misses {}, fail-safe cycles {}, loop system allocations: plant {} (pool hits {}, samples sent {}), controller {} (pool hits {}, samples sent {})",
+        "deadline misses {}, fail-safe cycles {}, states unanswered {}, loop system allocations: plant {} (pool hits {}, samples sent {}), controller {} (pool hits {}, samples sent {})",
         t.deadline_misses,
         t.failsafe_cycles,
+        fmt_alloc(t.states_unanswered),
         fmt_alloc(a.plant),
         fmt_alloc(a.plant_pool_hits),
         fmt_alloc(a.plant_samples_sent),

@@ -12,7 +12,7 @@
 //! |------|--------|----------|
 //! | `PlantReady`, `ControllerReady`, `SupervisorReady` | the role | 0 |
 //! | `Started` | the role | 0 |
-//! | `Stopped` | the role | plant: allocations, samples sent, missed cycles, fail-safe cycles; controller: allocations, samples sent, states answered, 0 |
+//! | `Stopped` | the role | plant: allocations, samples sent, missed cycles, fail-safe cycles; controller: allocations, samples sent, states answered, states unanswered |
 //! | `LoopMemory` | the role | system-allocator calls, pool hits, minor page faults, major page faults (all in the loop) |
 //! | `FailSafeEntered`, `FailSafeExited` | plant | 0 |
 //! | `GainSetApplied` | gain-set id (low 32 bits) | k1, k2, t1, t2 |
@@ -125,6 +125,9 @@ pub enum LoopReport {
         allocations: u64,
         samples_sent: u64,
         states_answered: u64,
+        /// States it never answered: the sequence gaps between the states it answered, and up
+        /// to the final one. A loop that woke late answers the newest queued state only.
+        states_unanswered: u64,
     },
 }
 
@@ -310,6 +313,7 @@ impl Event {
                         allocations,
                         samples_sent,
                         states_answered,
+                        states_unanswered,
                     },
             } => (
                 role(Role::Controller),
@@ -317,7 +321,7 @@ impl Event {
                     allocations as f64,
                     samples_sent as f64,
                     states_answered as f64,
-                    0.0,
+                    states_unanswered as f64,
                 ],
             ),
             Event::LoopMemory { role: r, memory } => (
@@ -400,6 +404,7 @@ impl Event {
                         allocations: v[0] as u64,
                         samples_sent: v[1] as u64,
                         states_answered: v[2] as u64,
+                        states_unanswered: v[3] as u64,
                     },
                     Role::Supervisor => {
                         return Err(UnknownDiscriminant {
@@ -688,6 +693,7 @@ mod tests {
                     allocations: 3001,
                     samples_sent: 2999,
                     states_answered: 2998,
+                    states_unanswered: 2,
                 },
             },
             Event::LoopMemory {
@@ -838,10 +844,11 @@ mod tests {
                 report: LoopReport::Controller {
                     allocations: 5,
                     samples_sent: 4,
-                    states_answered: 3
+                    states_answered: 3,
+                    states_unanswered: 7,
                 }
             }),
-            (11, 1, [5.0, 4.0, 3.0, 0.0])
+            (11, 1, [5.0, 4.0, 3.0, 7.0])
         );
         assert_eq!(
             raw(Event::LoopMemory {
