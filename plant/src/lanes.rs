@@ -20,6 +20,8 @@ use crate::model::{
     RK4_SUBSTEPS,
 };
 use crate::RobotState;
+use shared::PlantOptions;
+use std::f64::consts::FRAC_PI_2;
 
 /// Plants integrated together: one AVX-512 register of f64, two of AVX2.
 pub const LANES: usize = 8;
@@ -412,14 +414,158 @@ fn derivative<const POSE: bool>(
     k
 }
 
+/// Each lane's limits of [`PlantOptions`]: what [`saturate`](crate::saturate) and
+/// [`check_step`](crate::check_step) read.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LaneLimits {
+    torque: [Lanes; 2],
+    steering: Lanes,
+    divergence_speed: Lanes,
+    singularity_margin: Lanes,
+}
+
+impl LaneLimits {
+    /// Gives lane `lane` the limits of `options`.
+    pub fn set(&mut self, lane: usize, options: &PlantOptions) {
+        for c in 0..2 {
+            self.torque[c][lane] = options.torque_limit[c];
+        }
+        self.steering[lane] = options.steering_limit;
+        self.divergence_speed[lane] = options.divergence_speed;
+        self.singularity_margin[lane] = options.singularity_margin;
+    }
+
+    /// [`saturate`](crate::saturate) of each lane's torque, bit for bit. Inlined into a caller
+    /// compiled for a vector unit, the loop vectorises.
+    #[inline(always)]
+    pub fn saturate(&self, tau: &[Lanes; 2]) -> [Lanes; 2] {
+        let mut out = *tau;
+        for c in 0..2 {
+            for i in 0..LANES {
+                let (x, limit) = (tau[c][i], self.torque[c][i]);
+                // f64::clamp(-limit, limit), which keeps a NaN.
+                let clamped = if x < -limit {
+                    -limit
+                } else if x > limit {
+                    limit
+                } else {
+                    x
+                };
+                out[c][i] = if limit > 0.0 { clamped } else { x };
+            }
+        }
+        out
+    }
+
+    /// [`check_step`](crate::check_step) of every lane, as far as it decides without a doubt:
+    /// applies each lane's steering limit to `states` as `check_step` does, and returns the
+    /// lanes whose state passes the divergence and singularity checks. A lane that does not
+    /// pass (or steers beyond ±π/2, where the distance to the singularity takes a remainder)
+    /// goes through `check_step` itself, which finds its limit already applied (a limited ψ is
+    /// at the limit, which the limit leaves alone) and decides.
+    #[inline(always)]
+    pub fn check(&self, states: &mut LaneStates) -> [bool; LANES] {
+        let mut pass = [false; LANES];
+        for i in 0..LANES {
+            let (limit, psi, psi_dot) = (self.steering[i], states.q[3][i], states.v[1][i]);
+            let hit = (limit > 0.0) & (psi.abs() > limit);
+            let sign = psi.signum();
+            let psi = if hit { sign * limit } else { psi };
+            let psi_dot = if hit & (psi_dot * sign > 0.0) {
+                0.0
+            } else {
+                psi_dot
+            };
+            states.q[3][i] = psi;
+            states.v[1][i] = psi_dot;
+            let mut finite = true;
+            for j in 0..5 {
+                finite &= states.q[j][i].is_finite();
+            }
+            for j in 0..2 {
+                finite &= states.v[j][i].is_finite();
+            }
+            let speed = self.divergence_speed[i];
+            // A NaN fails `finite`, so the comparisons need not keep the scalar code's negations.
+            let calm = (states.v[0][i].abs() <= speed) & (psi_dot.abs() <= speed);
+            let near = psi.abs() < FRAC_PI_2;
+            let clear = FRAC_PI_2 - psi.abs() >= self.singularity_margin[i];
+            pass[i] = finite & calm & near & clear;
+        }
+        pass
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::{integrate_zoh, zoh_stage_disturbances, RobotParameters};
+    use shared::Scenario;
 
     /// Debug form: prints every f64 so that it reads back bit for bit, signed zeros included.
     fn bits(s: &RobotState) -> String {
         format!("{s:?}")
+    }
+
+    /// Every kind of state `check_step` meets: inside the limits, beyond the steering limit
+    /// turning out and in, too fast, non-finite, near the singularity, beyond ±π/2.
+    #[test]
+    fn the_lanes_checks_and_saturation_are_check_step_and_saturate_per_lane() {
+        let mut options = Scenario::resolve("slalom").unwrap().plant;
+        options.steering_limit = 0.6;
+        options.torque_limit = [50.0, 0.0];
+        let psi_and_rates = [
+            (0.2, [1.0, 0.3]),
+            (0.7, [1.0, 0.4]),
+            (-0.7, [1.0, 0.4]),
+            (0.3, [options.divergence_speed * 2.0, 0.0]),
+            (f64::NAN, [1.0, 0.0]),
+            (0.3, [1.0, f64::INFINITY]),
+            (1.5, [1.0, 0.0]),
+            (2.0, [1.0, 0.0]),
+        ];
+        let mut near_singular = options;
+        near_singular.steering_limit = 0.0;
+        for options in [options, near_singular] {
+            let mut limits = LaneLimits::default();
+            let mut states = LaneStates::default();
+            let mut want = Vec::new();
+            for (lane, (psi, v)) in psi_and_rates.into_iter().enumerate() {
+                limits.set(lane, &options);
+                let state = RobotState {
+                    q: [1.0, 2.0, 0.1, psi, 0.0],
+                    v,
+                };
+                states.set(lane, &state);
+                let mut checked = state;
+                let passed = crate::check_step(&options, 1.0, &mut checked).is_ok();
+                want.push((passed, checked));
+            }
+            let pass = limits.check(&mut states);
+            for (lane, (passed, checked)) in want.into_iter().enumerate() {
+                // A lane the lanes' check passes, check_step passes; one it leaves in doubt,
+                // check_step decides on the limited state, and changes it no more.
+                assert!(!pass[lane] || passed, "lane {lane}");
+                let mut again = states.get(lane);
+                assert_eq!(crate::check_step(&options, 1.0, &mut again).is_ok(), passed);
+                assert_eq!(format!("{again:?}"), format!("{checked:?}"), "lane {lane}");
+                assert_eq!(format!("{:?}", states.get(lane)), format!("{checked:?}"));
+            }
+            assert!(
+                pass[0] && pass[1] && pass[2],
+                "inside or at the steering limit"
+            );
+            let tau = [
+                [-80.0, -50.0, -1.0, 0.0, 1.0, 50.0, 80.0, f64::NAN],
+                [-1e9, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 1e9],
+            ];
+            let saturated = limits.saturate(&tau);
+            for lane in 0..LANES {
+                let scalar = crate::saturate(&options, [tau[0][lane], tau[1][lane]]);
+                let got = [saturated[0][lane], saturated[1][lane]];
+                assert_eq!(format!("{got:?}"), format!("{scalar:?}"), "lane {lane}");
+            }
+        }
     }
 
     #[test]

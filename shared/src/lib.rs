@@ -16,6 +16,7 @@ pub use contract::control::ControlOutput;
 pub use contract::gains::{validate_gains, GainFile, GainSet};
 pub use contract::inputs::{ResolvedRun, SchedulerChoice, SchedulerKind, COMMAND_LINE};
 pub use contract::law::LawKind;
+pub use contract::metrics::lanes::{MetricsLanes, MetricsSoFar};
 pub use contract::metrics::{Criterion, Metrics, MetricsAccumulator};
 pub use contract::report::{Outcome, Report, Status};
 pub use contract::scenario::{

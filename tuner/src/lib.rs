@@ -13,7 +13,7 @@ pub mod sweep;
 pub mod table;
 pub mod tuning;
 
-pub use batch::{simulate_batch, simulate_batch_while};
+pub use batch::{simulate_batch, simulate_batch_while, BatchMetrics};
 pub use controller::schedule::{load_fuzzy_config, scheduled_gains, GainSchedule};
 /// The figures every run writes; they live with the run outputs the supervisor shares.
 pub use shared::output::plots;

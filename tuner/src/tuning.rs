@@ -16,12 +16,13 @@
 //! last longer. A gain set the law refuses scores 3·[`PENALTY`].
 
 use crate::batch::simulate_batch_while;
+use crate::batch::BatchMetrics;
 use crate::gwo::{Bounds, GreyWolfOptimiser, GwoConfig, GwoError, Objective};
 use crate::simulation::{simulate_while, Continue, SimulationRun, SimulationSetup};
 use crate::sweep::stats::Risk;
 use controller::LawKind;
 use shared::contract::gains::GainField;
-use shared::{Criterion, FieldError, GainSet, Metrics, MetricsAccumulator, Scenario, Status};
+use shared::{Criterion, FieldError, GainSet, Metrics, MetricsSoFar, Scenario, Status};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// The fitness scale of a failed run; completed runs stay far below it unless W·E is huge.
@@ -245,7 +246,7 @@ impl TuningProblem {
     /// The score of `gains` on one scenario; see [`TuningProblem::evaluate_below`].
     fn evaluate_on(&self, scenario: &Scenario, gains: GainSet, cutoff: f64) -> (Evaluation, bool) {
         let setup = SimulationSetup::fixed(scenario.clone(), self.law, gains, false);
-        let run = simulate_while(&setup, |m| self.stop_at(m, cutoff));
+        let run = simulate_while(&setup, |m| self.stop_at(MetricsSoFar::Run(m), cutoff));
         self.score(run)
     }
 
@@ -279,7 +280,7 @@ impl TuningProblem {
     }
 
     /// Whether a run whose metrics so far are `m` can stop at `cutoff`.
-    fn stop_at(&self, m: &MetricsAccumulator, cutoff: f64) -> Continue {
+    fn stop_at(&self, m: BatchMetrics, cutoff: f64) -> Continue {
         // Only the cost of a completed run is bounded below by its cost so far; a run that
         // will fail scores ≥ PENALTY, so stopping is safe only for cutoffs below that.
         let stop_allowed = cutoff < PENALTY;
@@ -343,7 +344,7 @@ impl TuningProblem {
 
     /// A lower bound of a completed run's cost: every integrand of the criteria and of E is
     /// ≥ 0, so the cost only grows.
-    fn cost_so_far(&self, m: &MetricsAccumulator) -> f64 {
+    fn cost_so_far(&self, m: BatchMetrics) -> f64 {
         let criterion = m.total().get(self.criterion);
         if self.effort_weight > 0.0 {
             criterion + self.effort_weight * self.effort(&m.finish())

@@ -6,6 +6,8 @@
 
 use serde::{Deserialize, Serialize};
 
+pub mod lanes;
+
 /// Per-channel results.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ChannelMetrics {
@@ -118,10 +120,7 @@ struct ChannelAccumulator {
     itse: f64,
     iae: f64,
     itae: f64,
-    /// (start value y0, constant reference r) when a rise time is defined.
-    rise: Option<(f64, f64)>,
-    t10: Option<f64>,
-    t90: Option<f64>,
+    rise: RiseTime,
     band: f64,
     /// Time of the first sample after the last one outside the band.
     settled_since: Option<f64>,
@@ -130,7 +129,7 @@ struct ChannelAccumulator {
 
 impl ChannelAccumulator {
     fn new(reference_scale: f64, constant_reference: Option<f64>, initial_output: f64) -> Self {
-        let rise = constant_reference
+        let levels = constant_reference
             .filter(|r| (r - initial_output).abs() > f64::EPSILON)
             .map(|r| (initial_output, r));
         Self {
@@ -140,9 +139,11 @@ impl ChannelAccumulator {
             itse: 0.0,
             iae: 0.0,
             itae: 0.0,
-            rise,
-            t10: None,
-            t90: None,
+            rise: RiseTime {
+                levels,
+                t10: None,
+                t90: None,
+            },
             band: 0.02 * reference_scale,
             settled_since: None,
             prev_y: initial_output,
@@ -162,26 +163,9 @@ impl ChannelAccumulator {
             self.itse += half * (t0 * e0 * e0 + t * e * e);
             self.iae += half * (e0.abs() + abs);
             self.itae += half * (t0 * e0.abs() + t * abs);
-            if let Some((y0, r)) = self.rise {
-                let progress = |y: f64| (y - y0) / (r - y0);
-                let (p0, p1) = (progress(self.prev_y), progress(y));
-                let crossing = |level: f64| t0 + (t - t0) * (level - p0) / (p1 - p0);
-                if self.t10.is_none() && p1 >= 0.1 {
-                    self.t10 = Some(if p0 < 0.1 { crossing(0.1) } else { t0 });
-                }
-                if self.t90.is_none() && p1 >= 0.9 {
-                    self.t90 = Some(if p0 < 0.9 { crossing(0.9) } else { t0 });
-                }
-            }
-        } else if let Some((y0, r)) = self.rise {
-            let p = (y - y0) / (r - y0);
-            if p >= 0.1 {
-                self.t10 = Some(t);
-            }
-            if p >= 0.9 {
-                self.t90 = Some(t);
-            }
         }
+        self.rise
+            .record(prev.map(|(t0, _)| (t0, self.prev_y)), t, y);
         if abs > self.band {
             self.settled_since = None;
         } else if self.settled_since.is_none() {
@@ -199,11 +183,57 @@ impl ChannelAccumulator {
             itse: self.itse,
             iae: self.iae,
             itae: self.itae,
-            rise_time_s: match (self.t10, self.t90) {
+            rise_time_s: match (self.rise.t10, self.rise.t90) {
                 (Some(a), Some(b)) => Some(b - a),
                 _ => None,
             },
             settling_time_s: self.settled_since,
+        }
+    }
+}
+
+/// The 10-90 % rise time of one channel, for a constant reference.
+#[derive(Debug, Clone, Copy, Default)]
+struct RiseTime {
+    /// (start value y0, constant reference r) when a rise time is defined.
+    levels: Option<(f64, f64)>,
+    t10: Option<f64>,
+    t90: Option<f64>,
+}
+
+impl RiseTime {
+    /// Whether a sample can still change it: once past 90 %, past 10 % too.
+    fn pending(&self) -> bool {
+        self.levels.is_some() && self.t90.is_none()
+    }
+
+    /// The sample y at t; `prev` is the previous sample's (t0, y0), if any.
+    #[inline]
+    fn record(&mut self, prev: Option<(f64, f64)>, t: f64, y: f64) {
+        let Some((y0, r)) = self.levels else {
+            return;
+        };
+        let progress = |y: f64| (y - y0) / (r - y0);
+        match prev {
+            Some((t0, prev_y)) => {
+                let (p0, p1) = (progress(prev_y), progress(y));
+                let crossing = |level: f64| t0 + (t - t0) * (level - p0) / (p1 - p0);
+                if self.t10.is_none() && p1 >= 0.1 {
+                    self.t10 = Some(if p0 < 0.1 { crossing(0.1) } else { t0 });
+                }
+                if self.t90.is_none() && p1 >= 0.9 {
+                    self.t90 = Some(if p0 < 0.9 { crossing(0.9) } else { t0 });
+                }
+            }
+            None => {
+                let p = progress(y);
+                if p >= 0.1 {
+                    self.t10 = Some(t);
+                }
+                if p >= 0.9 {
+                    self.t90 = Some(t);
+                }
+            }
         }
     }
 }

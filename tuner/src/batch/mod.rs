@@ -5,8 +5,8 @@
 //! and the rounds after it).
 //!
 //! Plain runs (the `sc` law with one gain set, no trace, no disturbance, actuator faults only:
-//! what sweeps and GWO run) go through `plain`, which runs the law and the plant of up to
-//! [`LANES`] runs in vector lanes. Every other setup goes through the loop below, where the
+//! what sweeps and GWO run) go through `plain`, which runs the law, the metrics, the plant's
+//! limits and checks and its RK4 of up to [`LANES`] runs in vector lanes. Every other setup goes through the loop below, where the
 //! plants are integrated together, one run per lane of structure-of-arrays state
 //! ([`plant::lanes`]), which performs every lane's RK4 stages (eq. 1, 13, 14; DESIGN.md §2) in
 //! the scalar integrator's operation order, and everything else a cycle does (the law, the
@@ -29,7 +29,10 @@ use crate::simulation::{ClosedLoop, Continue, SimulationRun, SimulationSetup};
 use controller::ReferenceMemo;
 use plant::lanes::{integrate_zoh_lanes, Integrated, LaneConstants, LanePeriod, LaneStates, LANES};
 use plant::ModelConstants;
-use shared::{FieldError, MetricsAccumulator};
+use shared::{FieldError, MetricsSoFar};
+
+/// A batched run's metrics so far, as `after_cycle` sees them.
+pub type BatchMetrics<'a> = MetricsSoFar<'a, LANES>;
 
 /// Running lanes up to which a period that integrates the pose is integrated lane by lane with
 /// the scalar integrator. Without the pose the lanes are cheaper even for one run (one
@@ -47,11 +50,11 @@ pub fn simulate_batch(setups: &[SimulationSetup]) -> Vec<Result<SimulationRun, F
 
 /// [`simulate_while`](crate::simulate_while) of every setup, with `after_cycle(i, metrics)`
 /// asked after each completed cycle of setup i: element i equals `simulate_while(&setups[i], |m|
-/// after_cycle(i, m))` as long as `after_cycle` answers each run from that run's metrics alone
-/// (the calls of different runs interleave).
+/// after_cycle(i, MetricsSoFar::Run(m)))` as long as `after_cycle` answers each run from that
+/// run's metrics alone (the calls of different runs interleave).
 pub fn simulate_batch_while(
     setups: &[SimulationSetup],
-    mut after_cycle: impl FnMut(usize, &MetricsAccumulator) -> Continue,
+    mut after_cycle: impl FnMut(usize, BatchMetrics) -> Continue,
 ) -> Vec<Result<SimulationRun, FieldError>> {
     let mut results: Results = (0..setups.len()).map(|_| None).collect();
     let (plain, other): (Vec<usize>, Vec<usize>) =
@@ -107,7 +110,7 @@ pub fn simulate_batch_while(
                     // The run has ended; the next pass through the loop collects it.
                     Err(stop) => {
                         let i = *i;
-                        run.after_step(Err(stop), |m| after_cycle(i, m));
+                        run.after_step(Err(stop), |m| after_cycle(i, MetricsSoFar::Run(m)));
                     }
                 }
             }
@@ -143,7 +146,7 @@ pub fn simulate_batch_while(
                 };
                 let step = run.plant.complete_step(next);
                 let i = *i;
-                run.after_step(step, |m| after_cycle(i, m));
+                run.after_step(step, |m| after_cycle(i, MetricsSoFar::Run(m)));
             }
         }
     }

@@ -4,12 +4,19 @@
 //! gain set, no trace, no disturbance, and of the faults only the actuators' (torque delay,
 //! dead band, saturation). Its cycle has no fail-safe to run (no torque is ever lost), no
 //! sensor to fault (the law sees the true V) and no d to add, so what is left is the law
-//! ([`SynergeticLanes`]), the plant's RK4 ([`integrate_zoh_lanes`], pose-free), the metrics
-//! and the plant's checks. The first two run in vector lanes; the metrics, the actuators'
-//! faults, the plant's checks ([`check_step`]) and the caller's `after_cycle` are the scalar
-//! loop's own code, lane by lane. Every run comes out as [`ClosedLoop`](crate::simulation)
-//! gives it, bit for bit: the same operations in the same order.
+//! ([`SynergeticLanes`]), the metrics ([`MetricsLanes`]), the torque limits and the plant's
+//! checks ([`LaneLimits`]) and the plant's RK4 ([`integrate_zoh_lanes`], pose-free), all in
+//! vector lanes. What a run does rarely stays the scalar loop's own code, lane by lane: the
+//! actuators' faults, the fault monitor, a check in doubt ([`check_step`]), the start and the
+//! end; and the caller's `after_cycle`. Every run comes out as
+//! [`ClosedLoop`](crate::simulation) gives it, bit for bit: the same operations in the same
+//! order.
 
+// A loop over the lane index reads several lane arrays at the same index: that is the form the
+// compiler vectorises.
+#![allow(clippy::needless_range_loop)]
+
+use super::BatchMetrics;
 use super::Results;
 use crate::simulation::{
     completed, non_finite_law, stopped_by_caller, Continue, GainUpdates, SimulationRun,
@@ -17,10 +24,12 @@ use crate::simulation::{
 };
 use controller::lanes::SynergeticLanes;
 use controller::{reference_at, GainSchedule, LawKind, ReferenceAt};
-use plant::lanes::{integrate_zoh_lanes, Integrated, LaneConstants, LanePeriod, LaneStates, LANES};
-use plant::{check_step, saturate, Angle, ModelConstants, PhysicsFaults, RobotParameters};
+use plant::lanes::{
+    integrate_zoh_lanes, Integrated, LaneConstants, LaneLimits, LanePeriod, LaneStates, LANES,
+};
+use plant::{check_step, Angle, ModelConstants, PhysicsFaults, RobotParameters};
 use shared::contract::faults::{Fault, FaultMonitor};
-use shared::{MetricsAccumulator, Outcome, Reference};
+use shared::{MetricsAccumulator, MetricsLanes, MetricsSoFar, Outcome, Reference};
 
 /// V_d and V̇_d by reference and step: lanes of one scenario at one step share one libm call a
 /// period (GWO's wolves start together, a sweep's draws differ only in the plant). A run's
@@ -81,19 +90,21 @@ pub(super) fn is_plain(setup: &SimulationSetup) -> bool {
         })
 }
 
-/// One plain run in its lane: what the scalar loop's `ClosedLoop` keeps besides the law's and
-/// the plant's state, which live in the lanes.
+/// One plain run in its lane: what the scalar loop's `ClosedLoop` keeps besides what lives in
+/// the lanes (the law's and the plant's state, the limits and the metrics).
 struct PlainRun<'s> {
     index: usize,
     setup: &'s SimulationSetup,
     /// The cycle under way, which is also the plant's step: a plain run never skips one.
     step: u64,
     cycles: u64,
-    metrics: MetricsAccumulator,
     /// The actuators' faults, if the scenario has any.
     faults: Option<PhysicsFaults>,
     monitor: FaultMonitor,
     outcome: Option<Outcome>,
+    /// The metrics of a run that ended before its lane recorded the period (a non-finite
+    /// law): the lane records on regardless.
+    metrics_at_end: Option<MetricsAccumulator>,
     /// Its [`ReferenceCache`] group.
     reference: usize,
 }
@@ -103,11 +114,11 @@ impl PlainRun<'_> {
         self.outcome.is_some() || self.step >= self.cycles
     }
 
-    fn finish(self) -> SimulationRun {
+    fn finish(self, metrics: MetricsAccumulator) -> SimulationRun {
         let dt = self.setup.scenario.dt_s;
         SimulationRun {
             outcome: self.outcome.unwrap_or_else(|| completed(self.cycles, dt)),
-            metrics: self.metrics.finish(),
+            metrics: self.metrics_at_end.unwrap_or(metrics).finish(),
             cycles: self.step,
             trace: Vec::new(),
             gain_updates: GainUpdates::default(),
@@ -121,31 +132,86 @@ impl PlainRun<'_> {
 pub(super) fn simulate_plain(
     setups: &[SimulationSetup],
     plain: &[usize],
-    after_cycle: &mut impl FnMut(usize, &MetricsAccumulator) -> Continue,
+    after_cycle: &mut impl FnMut(usize, BatchMetrics) -> Continue,
+    results: &mut Results,
+) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F, checked just above.
+            return unsafe { simulate_plain_avx512(setups, plain, after_cycle, results) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            return unsafe { simulate_plain_avx2(setups, plain, after_cycle, results) };
+        }
+    }
+    plain_loop(setups, plain, after_cycle, results)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn simulate_plain_avx512(
+    setups: &[SimulationSetup],
+    plain: &[usize],
+    after_cycle: &mut impl FnMut(usize, BatchMetrics) -> Continue,
+    results: &mut Results,
+) {
+    plain_loop(setups, plain, after_cycle, results)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn simulate_plain_avx2(
+    setups: &[SimulationSetup],
+    plain: &[usize],
+    after_cycle: &mut impl FnMut(usize, BatchMetrics) -> Continue,
+    results: &mut Results,
+) {
+    plain_loop(setups, plain, after_cycle, results)
+}
+
+/// The loop of [`simulate_plain`]. Compiled for a vector unit, its lane loops (the law's
+/// output tested, the torque saturated, the plant's checks) vectorise; what a run does rarely
+/// (an actuator fault, a fault monitor, a check in doubt, an end) stays the scalar loop's code,
+/// lane by lane.
+#[inline(always)]
+fn plain_loop(
+    setups: &[SimulationSetup],
+    plain: &[usize],
+    after_cycle: &mut impl FnMut(usize, BatchMetrics) -> Continue,
     results: &mut Results,
 ) {
     let mut pending = plain.iter().copied();
     let mut lanes: [Option<PlainRun>; LANES] = std::array::from_fn(|_| None);
     let mut law = SynergeticLanes::default();
     let mut constants = LaneConstants::default();
+    let mut limits = LaneLimits::default();
     let mut states = LaneStates::default();
     let mut period = LanePeriod::default();
+    let mut metrics = MetricsLanes::<LANES>::default();
     let mut reference = ReferenceCache::default();
     let (mut v_d, mut v_d_dot) = ([[0.0; LANES]; 2], [[0.0; LANES]; 2]);
+    let mut t = [0.0; LANES];
+    // Whether a lane's run has actuator faults or a fault monitor: only those lanes leave the
+    // vector path for them.
+    let (mut faulted, mut monitored) = ([false; LANES], [false; LANES]);
     loop {
-        let mut running = false;
+        let mut running = [false; LANES];
         for (lane, slot) in lanes.iter_mut().enumerate() {
             // Until the lane holds a run with a cycle to go, or no setup is left.
             while slot.as_ref().is_none_or(PlainRun::ended) {
                 if let Some(run) = slot.take() {
                     let index = run.index;
-                    results[index] = Some(Ok(run.finish()));
+                    results[index] = Some(Ok(run.finish(metrics.get(lane))));
                 }
                 let Some(i) = pending.next() else {
                     // An idle lane integrates a plant at rest, whose stages stay in the
                     // series' range (a diverged one would send every lane to libm).
                     states.set(lane, &Default::default());
                     period.set(lane, [0.0; 2], 1e-3);
+                    faulted[lane] = false;
+                    monitored[lane] = false;
                     break;
                 };
                 let setup = &setups[i];
@@ -156,6 +222,7 @@ pub(super) fn simulate_plain(
                 }
                 let parameters = RobotParameters::from(&scenario.plant);
                 constants.set(lane, &ModelConstants::new(&parameters));
+                limits.set(lane, &scenario.plant);
                 states.set(
                     lane,
                     &plant::RobotState {
@@ -163,16 +230,21 @@ pub(super) fn simulate_plain(
                         v: scenario.initial.v,
                     },
                 );
+                period.set(lane, [0.0; 2], scenario.dt_s);
+                metrics.set(lane, &MetricsAccumulator::for_scenario(scenario));
                 let faults = PhysicsFaults::new(&scenario.fault, scenario.dt_s);
+                let monitor = FaultMonitor::for_scenario(scenario);
+                faulted[lane] = !faults.is_empty();
+                monitored[lane] = !monitor.is_empty();
                 *slot = Some(PlainRun {
                     index: i,
                     setup,
                     step: 0,
                     cycles: scenario.cycles(),
-                    metrics: MetricsAccumulator::for_scenario(scenario),
-                    faults: (!faults.is_empty()).then_some(faults),
-                    monitor: FaultMonitor::for_scenario(scenario),
+                    faults: faulted[lane].then_some(faults),
+                    monitor,
                     outcome: None,
+                    metrics_at_end: None,
                     reference: reference.group(&scenario.reference, scenario.dt_s),
                 });
             }
@@ -182,36 +254,59 @@ pub(super) fn simulate_plain(
                     v_d[c][lane] = value[c];
                     v_d_dot[c][lane] = derivative[c];
                 }
-                running = true;
+                t[lane] = run.step as f64 * period.h[lane];
+                running[lane] = true;
             }
         }
-        if !running {
+        if !running.contains(&true) {
             break;
         }
         let out = law.compute(&states.v, &states.q[3], &v_d, &v_d_dot);
-        let mut stepping = [false; LANES];
-        for (lane, slot) in lanes.iter_mut().enumerate() {
-            let Some(run) = slot else { continue };
-            let dt = run.setup.scenario.dt_s;
-            let t = run.step as f64 * dt;
-            let tau = [out.tau[0][lane], out.tau[1][lane]];
-            let sigma = [out.sigma[0][lane], out.sigma[1][lane]];
-            if !tau.iter().chain(&sigma).all(|x| x.is_finite()) {
-                run.outcome = Some(non_finite_law(t));
+        // The scalar loop's test of the law's output, then its metrics, before the actuators.
+        let mut finite = [true; LANES];
+        for lane in 0..LANES {
+            for c in 0..2 {
+                finite[lane] &= out.tau[c][lane].is_finite() & out.sigma[c][lane].is_finite();
+            }
+        }
+        let mut stepping = running;
+        for lane in 0..LANES {
+            if let (true, false, Some(run)) = (running[lane], finite[lane], &mut lanes[lane]) {
+                run.metrics_at_end = Some(metrics.get(lane));
+                run.outcome = Some(non_finite_law(t[lane]));
+                stepping[lane] = false;
+            }
+        }
+        metrics.record(&t, &out.e, &states.v, &out.tau, &out.lyapunov);
+        let mut held = out.tau;
+        for lane in 0..LANES {
+            let (true, true, Some(run)) = (
+                stepping[lane],
+                faulted[lane] | monitored[lane],
+                &mut lanes[lane],
+            ) else {
                 continue;
-            }
-            let e = [out.e[0][lane], out.e[1][lane]];
-            let v = [states.v[0][lane], states.v[1][lane]];
-            run.metrics.record(t, e, v, tau, out.lyapunov[lane]);
-            if !run.monitor.is_empty() {
-                // The law sees the true V: its e is the monitor's.
-                run.monitor.observe(t, e, false, |_, _| {});
-            }
-            let held = match &mut run.faults {
-                Some(faults) => faults.actuate(t, tau),
-                None => tau,
             };
-            period.set(lane, saturate(&run.setup.scenario.plant, held), dt);
+            let e = [out.e[0][lane], out.e[1][lane]];
+            if monitored[lane] {
+                // The law sees the true V: its e is the monitor's.
+                run.monitor.observe(t[lane], e, false, |_, _| {});
+            }
+            if let Some(faults) = &mut run.faults {
+                let tau = faults.actuate(t[lane], [out.tau[0][lane], out.tau[1][lane]]);
+                for c in 0..2 {
+                    held[c][lane] = tau[c];
+                }
+            }
+        }
+        // A lane with no period to step holds no torque: an idle lane's plant stays at rest.
+        for c in 0..2 {
+            for lane in 0..LANES {
+                held[c][lane] = if stepping[lane] { held[c][lane] } else { 0.0 };
+            }
+        }
+        period.tau = limits.saturate(&held);
+        for lane in 0..LANES {
             period.set_steering(
                 lane,
                 Some(Angle {
@@ -220,7 +315,6 @@ pub(super) fn simulate_plain(
                     cos: out.cos_psi[lane],
                 }),
             );
-            stepping[lane] = true;
         }
         integrate_zoh_lanes(
             &constants,
@@ -228,23 +322,28 @@ pub(super) fn simulate_plain(
             &period,
             Integrated::SteeringAndVelocities,
         );
+        let pass = limits.check(&mut states);
         for (lane, slot) in lanes.iter_mut().enumerate() {
             let (true, Some(run)) = (stepping[lane], slot) else {
                 continue;
             };
-            let dt = run.setup.scenario.dt_s;
-            let mut next = states.get(lane);
-            if let Err(stop) = check_step(
-                &run.setup.scenario.plant,
-                (run.step + 1) as f64 * dt,
-                &mut next,
-            ) {
-                run.outcome = Some(stop.outcome());
-                continue;
+            let dt = period.h[lane];
+            if !pass[lane] {
+                let mut next = states.get(lane);
+                if let Err(stop) = check_step(
+                    &run.setup.scenario.plant,
+                    (run.step + 1) as f64 * dt,
+                    &mut next,
+                ) {
+                    run.outcome = Some(stop.outcome());
+                    continue;
+                }
+                states.set(lane, &next);
             }
-            states.set(lane, &next);
             run.step += 1;
-            if run.step < run.cycles && after_cycle(run.index, &run.metrics) == Continue::Stop {
+            if run.step < run.cycles
+                && after_cycle(run.index, MetricsSoFar::Lane(&metrics, lane)) == Continue::Stop
+            {
                 run.outcome = Some(stopped_by_caller(run.step as f64 * dt));
             }
         }
