@@ -31,45 +31,59 @@ use plant::{check_step, Angle, ModelConstants, PhysicsFaults, RobotParameters};
 use shared::contract::faults::{Fault, FaultMonitor};
 use shared::{MetricsAccumulator, MetricsLanes, MetricsSoFar, Outcome, Reference};
 
-/// V_d and V̇_d by reference and step: lanes of one scenario at one step share one libm call a
-/// period (GWO's wolves start together, a sweep's draws differ only in the plant). A run's
-/// reference and period are told apart from the others' once, when it takes a lane; a period
-/// then finds its entry by a group number.
+/// V_d and V̇_d by reference and step, each computed once a batch: the lanes of one reference
+/// need the same values, but not at the same moment once runs of different lengths (a GWO
+/// wolf stopped early) have handed their lanes on. A run's reference and period are told
+/// apart from the others' once, when it takes a lane; a period then finds its values by a
+/// group number and its step.
 #[derive(Default)]
 struct ReferenceCache {
-    /// The distinct (reference, h) of the runs so far.
-    groups: Vec<(Reference, u64)>,
-    /// By step, modulo the entries: a run that starts while others are under way does not
-    /// evict theirs.
-    entries: [Option<(usize, u64, ReferenceAt)>; 8],
+    groups: Vec<ReferenceGroup>,
 }
 
+/// The runs tracking one reference with one period, and its values from step 0 on as far as
+/// any of them got.
+struct ReferenceGroup {
+    reference: Reference,
+    dt: u64,
+    values: Vec<ReferenceAt>,
+}
+
+/// The steps a group keeps (32 B each); later ones are computed each time they are asked.
+const REFERENCE_STEPS_KEPT: usize = 1 << 20;
+
 impl ReferenceCache {
-    /// The group of runs tracking `reference` with period `dt`.
-    fn group(&mut self, reference: &Reference, dt: f64) -> usize {
+    /// The group of runs tracking `reference` with period `dt` for `cycles` periods.
+    fn group(&mut self, reference: &Reference, dt: f64, cycles: u64) -> usize {
         let found = self
             .groups
             .iter()
-            .position(|(r, h)| *h == dt.to_bits() && r.same_bits(reference));
+            .position(|g| g.dt == dt.to_bits() && g.reference.same_bits(reference));
         found.unwrap_or_else(|| {
-            self.groups.push((*reference, dt.to_bits()));
+            let kept = (cycles as usize).min(REFERENCE_STEPS_KEPT);
+            self.groups.push(ReferenceGroup {
+                reference: *reference,
+                dt: dt.to_bits(),
+                values: Vec::with_capacity(kept),
+            });
             self.groups.len() - 1
         })
     }
 
-    /// [`reference_at`] of group `group` at `step`.
+    /// [`reference_at`] of group `group` at `step`. A run asks for its steps in order from 0,
+    /// so the first run to reach a step appends it.
     #[inline]
     fn at(&mut self, group: usize, step: u64) -> ReferenceAt {
-        let entry = &mut self.entries[step as usize % 8];
-        match entry {
-            Some((g, k, value)) if *g == group && *k == step => *value,
-            _ => {
-                let (reference, dt) = &self.groups[group];
-                let value = reference_at(reference, f64::from_bits(*dt), step);
-                *entry = Some((group, step, value));
-                value
-            }
+        let g = &mut self.groups[group];
+        let k = step as usize;
+        if let Some(value) = g.values.get(k) {
+            return *value;
         }
+        let value = reference_at(&g.reference, f64::from_bits(g.dt), step);
+        if k == g.values.len() && k < REFERENCE_STEPS_KEPT {
+            g.values.push(value);
+        }
+        value
     }
 }
 
@@ -245,7 +259,11 @@ fn plain_loop(
                     monitor,
                     outcome: None,
                     metrics_at_end: None,
-                    reference: reference.group(&scenario.reference, scenario.dt_s),
+                    reference: reference.group(
+                        &scenario.reference,
+                        scenario.dt_s,
+                        scenario.cycles(),
+                    ),
                 });
             }
             if let Some(run) = slot {
