@@ -328,6 +328,7 @@ pub fn write_tuning(
         "status": result.evaluation.status,
         "evaluations": result.evaluations,
         "stopped_early": result.stopped_early,
+        "repeated": result.repeated,
         "elapsed_s": elapsed_s,
         "convergence": result.convergence,
     });
@@ -410,8 +411,8 @@ pub fn gwo(args: &GwoArgs) -> anyhow::Result<i32> {
         e.effort
     );
     println!(
-        "{} evaluations ({} stopped early at the leaders' cutoff) in {elapsed_s:.2} s",
-        result.evaluations, result.stopped_early
+        "{} evaluations ({} stopped early at the leaders' cutoff, {} repeats of a gain set answered from its earlier run) in {elapsed_s:.2} s",
+        result.evaluations, result.stopped_early, result.repeated
     );
     println!("gain file: {}", files.gains.display());
     println!(

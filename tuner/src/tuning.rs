@@ -23,7 +23,9 @@ use crate::sweep::stats::Risk;
 use controller::LawKind;
 use shared::contract::gains::GainField;
 use shared::{Criterion, FieldError, GainSet, Metrics, MetricsSoFar, Scenario, Status};
+use std::collections::HashMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 /// The fitness scale of a failed run; completed runs stay far below it unless W·E is huge.
 pub const PENALTY: f64 = 1e9;
@@ -355,9 +357,44 @@ impl TuningProblem {
 }
 
 /// [`TuningProblem`] as the optimiser's objective, counting the runs it stopped early.
+///
+/// Wolves clamped to the bounds meet at the same corners, and a leader's position comes back:
+/// the exact values of the gain sets evaluated so far answer a repeat without a run. That is
+/// within [`Objective::evaluate_below`]'s contract: below the cutoff the value is exact, and
+/// at or above it any value ≥ the cutoff will do.
 struct TuningObjective<'p> {
     problem: &'p TuningProblem,
     stopped_early: AtomicUsize,
+    /// Exact fitness by the gain set's bits (runs that were not stopped early).
+    exact: Mutex<HashMap<[u64; 4], f64>>,
+    repeated: AtomicUsize,
+}
+
+impl TuningObjective<'_> {
+    fn new(problem: &TuningProblem) -> TuningObjective<'_> {
+        TuningObjective {
+            problem,
+            stopped_early: AtomicUsize::new(0),
+            exact: Mutex::new(HashMap::new()),
+            repeated: AtomicUsize::new(0),
+        }
+    }
+
+    fn key(x: &[f64]) -> [u64; 4] {
+        [
+            x[0].to_bits(),
+            x[1].to_bits(),
+            x[2].to_bits(),
+            x[3].to_bits(),
+        ]
+    }
+
+    fn known(&self) -> std::sync::MutexGuard<'_, HashMap<[u64; 4], f64>> {
+        // A worker that panicked holding the lock left the map whole (inserts only).
+        self.exact
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
 }
 
 impl Objective for TuningObjective<'_> {
@@ -366,23 +403,39 @@ impl Objective for TuningObjective<'_> {
     }
 
     fn evaluate_below(&self, x: &[f64], cutoff: f64) -> f64 {
-        let gains = GainSet::new(x[0], x[1], x[2], x[3]);
-        let (evaluation, stopped) = self.problem.evaluate_below(gains, cutoff);
-        if stopped {
-            self.stopped_early.fetch_add(1, Ordering::Relaxed);
-        }
-        evaluation.fitness
+        self.evaluate_batch_below(&[x], cutoff)[0]
     }
 
     fn evaluate_batch_below(&self, xs: &[&[f64]], cutoff: f64) -> Vec<f64> {
-        let gains: Vec<GainSet> = xs
+        let mut values: Vec<Option<f64>> = {
+            let known = self.known();
+            xs.iter()
+                .map(|x| known.get(&Self::key(x)).copied())
+                .collect()
+        };
+        let unknown: Vec<usize> = (0..xs.len()).filter(|&i| values[i].is_none()).collect();
+        self.repeated
+            .fetch_add(xs.len() - unknown.len(), Ordering::Relaxed);
+        let gains: Vec<GainSet> = unknown
             .iter()
-            .map(|x| GainSet::new(x[0], x[1], x[2], x[3]))
+            .map(|&i| GainSet::new(xs[i][0], xs[i][1], xs[i][2], xs[i][3]))
             .collect();
         let scores = self.problem.evaluate_batch_below(&gains, cutoff);
-        let stopped = scores.iter().filter(|(_, stopped)| *stopped).count();
+        let mut known = self.known();
+        let mut stopped = 0;
+        for (&i, (evaluation, stopped_early)) in unknown.iter().zip(scores) {
+            if stopped_early {
+                stopped += 1;
+            } else {
+                known.insert(Self::key(xs[i]), evaluation.fitness);
+            }
+            values[i] = Some(evaluation.fitness);
+        }
         self.stopped_early.fetch_add(stopped, Ordering::Relaxed);
-        scores.into_iter().map(|(e, _)| e.fitness).collect()
+        values
+            .into_iter()
+            .map(|v| v.expect("every value is known or evaluated"))
+            .collect()
     }
 }
 
@@ -406,6 +459,8 @@ pub struct TuningResult {
     pub evaluations: usize,
     /// Evaluations stopped at the cutoff because they could no longer reach the leaders.
     pub stopped_early: usize,
+    /// Evaluations of a gain set evaluated exactly before, answered without a run.
+    pub repeated: usize,
 }
 
 /// Runs GWO on `problem`; `progress(iteration, best_fitness)` after each iteration. The result
@@ -417,10 +472,7 @@ pub fn tune(
 ) -> Result<TuningResult, TuningError> {
     problem.validate()?;
     let optimiser = GreyWolfOptimiser::new(config, problem.bounds()?)?;
-    let objective = TuningObjective {
-        problem,
-        stopped_early: AtomicUsize::new(0),
-    };
+    let objective = TuningObjective::new(problem);
     let result = optimiser.optimise_with_progress(&objective, progress)?;
     let p = &result.best_position;
     let gains = GainSet::new(p[0], p[1], p[2], p[3]);
@@ -430,6 +482,7 @@ pub fn tune(
         convergence: result.convergence,
         evaluations: result.evaluations,
         stopped_early: objective.stopped_early.into_inner(),
+        repeated: objective.repeated.into_inner(),
     })
 }
 
@@ -546,6 +599,42 @@ mod tests {
             }
             assert_eq!(statuses[3], Status::Aborted, "refused");
         }
+    }
+
+    /// A repeat of an exactly evaluated gain set is answered without a run and with the same
+    /// bits; a set whose run was stopped at the cutoff is run again.
+    #[test]
+    fn a_repeated_gain_set_is_answered_from_its_exact_value() {
+        let problem = slalom(Criterion::Iae);
+        let objective = TuningObjective::new(&problem);
+        let good = GainSet::PAPER_DEFAULT.to_array();
+        let poor = GainSet::new(50.0, 80.0, 0.05, 0.03).to_array();
+        let exact = objective.evaluate_batch_below(&[&good, &poor], f64::INFINITY);
+        assert_eq!(objective.repeated.load(Ordering::Relaxed), 0);
+        // The poor set is stopped at a cutoff between the two, the good one repeats.
+        let cutoff = 0.5 * (exact[0] + exact[1]);
+        assert!(exact[0] < cutoff && cutoff < exact[1], "{exact:?}");
+        let stopped = objective.evaluate_batch_below(&[&poor, &good, &good], cutoff);
+        assert_eq!(
+            objective.repeated.load(Ordering::Relaxed),
+            3,
+            "poor, good, good"
+        );
+        assert_eq!(stopped[1].to_bits(), exact[0].to_bits());
+        assert_eq!(stopped[2].to_bits(), exact[0].to_bits());
+        assert_eq!(stopped[0].to_bits(), exact[1].to_bits());
+        // Stopped runs are not kept: a fresh objective stops the poor set and runs it again.
+        let fresh = TuningObjective::new(&problem);
+        let bound = fresh.evaluate_batch_below(&[&poor], cutoff)[0];
+        assert!(
+            bound >= cutoff && bound < exact[1],
+            "{bound} ≥ {cutoff}, < {}",
+            exact[1]
+        );
+        assert_eq!(fresh.stopped_early.load(Ordering::Relaxed), 1);
+        fresh.evaluate_batch_below(&[&poor], cutoff);
+        assert_eq!(fresh.stopped_early.load(Ordering::Relaxed), 2);
+        assert_eq!(fresh.repeated.load(Ordering::Relaxed), 0);
     }
 
     #[test]
