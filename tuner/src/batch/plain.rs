@@ -207,9 +207,6 @@ fn plain_loop(
     let mut reference = ReferenceCache::default();
     let (mut v_d, mut v_d_dot) = ([[0.0; LANES]; 2], [[0.0; LANES]; 2]);
     let mut t = [0.0; LANES];
-    // Whether a lane's run has actuator faults or a fault monitor: only those lanes leave the
-    // vector path for them.
-    let (mut faulted, mut monitored) = ([false; LANES], [false; LANES]);
     loop {
         let mut running = [false; LANES];
         for (lane, slot) in lanes.iter_mut().enumerate() {
@@ -224,8 +221,6 @@ fn plain_loop(
                     // series' range (a diverged one would send every lane to libm).
                     states.set(lane, &Default::default());
                     period.set(lane, [0.0; 2], 1e-3);
-                    faulted[lane] = false;
-                    monitored[lane] = false;
                     break;
                 };
                 let setup = &setups[i];
@@ -247,16 +242,13 @@ fn plain_loop(
                 period.set(lane, [0.0; 2], scenario.dt_s);
                 metrics.set(lane, &MetricsAccumulator::for_scenario(scenario));
                 let faults = PhysicsFaults::new(&scenario.fault, scenario.dt_s);
-                let monitor = FaultMonitor::for_scenario(scenario);
-                faulted[lane] = !faults.is_empty();
-                monitored[lane] = !monitor.is_empty();
                 *slot = Some(PlainRun {
                     index: i,
                     setup,
                     step: 0,
                     cycles: scenario.cycles(),
-                    faults: faulted[lane].then_some(faults),
-                    monitor,
+                    faults: (!faults.is_empty()).then_some(faults),
+                    monitor: FaultMonitor::for_scenario(scenario),
                     outcome: None,
                     metrics_at_end: None,
                     reference: reference.group(
@@ -298,16 +290,12 @@ fn plain_loop(
         metrics.record(&t, &out.e, &states.v, &out.tau, &out.lyapunov);
         let mut held = out.tau;
         for lane in 0..LANES {
-            let (true, true, Some(run)) = (
-                stepping[lane],
-                faulted[lane] | monitored[lane],
-                &mut lanes[lane],
-            ) else {
+            let (true, Some(run)) = (stepping[lane], &mut lanes[lane]) else {
                 continue;
             };
-            let e = [out.e[0][lane], out.e[1][lane]];
-            if monitored[lane] {
+            if !run.monitor.is_empty() {
                 // The law sees the true V: its e is the monitor's.
+                let e = [out.e[0][lane], out.e[1][lane]];
                 run.monitor.observe(t[lane], e, false, |_, _| {});
             }
             if let Some(faults) = &mut run.faults {
