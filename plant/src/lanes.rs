@@ -162,45 +162,49 @@ pub fn integrate_zoh_lanes(
     what: Integrated,
 ) {
     match what {
-        Integrated::Everything => dispatch::<true>(c, states, period),
-        Integrated::SteeringAndVelocities => dispatch::<false>(c, states, period),
+        Integrated::Everything => dispatch::<true, 7>(c, states, period),
+        Integrated::SteeringAndVelocities => dispatch::<false, 3>(c, states, period),
     }
 }
 
 #[inline(always)]
-fn dispatch<const POSE: bool>(c: &LaneConstants, states: &mut LaneStates, period: &LanePeriod) {
+fn dispatch<const POSE: bool, const R: usize>(
+    c: &LaneConstants,
+    states: &mut LaneStates,
+    period: &LanePeriod,
+) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx512f") {
             // SAFETY: the CPU supports AVX-512F, checked just above.
-            return unsafe { integrate_avx512::<POSE>(c, states, period) };
+            return unsafe { integrate_avx512::<POSE, R>(c, states, period) };
         }
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2, checked just above.
-            return unsafe { integrate_avx2::<POSE>(c, states, period) };
+            return unsafe { integrate_avx2::<POSE, R>(c, states, period) };
         }
     }
-    integrate::<POSE>(c, states, period)
+    integrate::<POSE, R>(c, states, period)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn integrate_avx512<const POSE: bool>(
+fn integrate_avx512<const POSE: bool, const R: usize>(
     c: &LaneConstants,
     states: &mut LaneStates,
     period: &LanePeriod,
 ) {
-    integrate::<POSE>(c, states, period)
+    integrate::<POSE, R>(c, states, period)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn integrate_avx2<const POSE: bool>(
+fn integrate_avx2<const POSE: bool, const R: usize>(
     c: &LaneConstants,
     states: &mut LaneStates,
     period: &LanePeriod,
 ) {
-    integrate::<POSE>(c, states, period)
+    integrate::<POSE, R>(c, states, period)
 }
 
 /// The torque that gives each lane the acceleration `accel` without disturbance (eq. 14
@@ -283,13 +287,12 @@ impl LaneAngles {
     #[inline(always)]
     fn sin_cos_near(&self, x: &Lanes) -> (Lanes, Lanes) {
         let (mut sin, mut cos) = ([0.0; LANES], [0.0; LANES]);
-        let mut offset = 0.0f64;
+        let mut far = [false; LANES];
         for i in 0..LANES {
-            // max, not an `or` of comparisons, so that the test vectorises; a NaN offset
-            // takes the series, as the scalar test does.
-            offset = offset.max((x[i] - self.value[i]).abs());
+            // A NaN offset takes the series, as the scalar test does.
+            far[i] = (x[i] - self.value[i]).abs() > NEAR_LIMIT;
         }
-        if offset > NEAR_LIMIT {
+        if far.contains(&true) {
             for i in 0..LANES {
                 let angle = Angle {
                     value: self.value[i],
@@ -307,10 +310,50 @@ impl LaneAngles {
     }
 }
 
-/// The RK4 substeps of [`integrate_zoh`](crate::integrate_zoh), lane-wise; without `POSE`,
-/// those of ψ and V alone ([`Integrated::SteeringAndVelocities`]).
+/// The rows a period integrates: with `POSE` the whole state (x, y, θ, ψ, φ, v, ψ̇), without
+/// it ψ, v and ψ̇ ([`Integrated::SteeringAndVelocities`]). Kept apart from [`LaneStates`] so
+/// that a stage copies and computes only these.
+type Rows<const R: usize> = [Lanes; R];
+
+/// ψ's row among [`Rows`]; v and ψ̇ are the last two.
+const fn psi_row(pose: bool) -> usize {
+    if pose {
+        3
+    } else {
+        0
+    }
+}
+
+/// The rows of `states` that a period integrates.
 #[inline(always)]
-fn integrate<const POSE: bool>(c: &LaneConstants, states: &mut LaneStates, period: &LanePeriod) {
+fn gather<const POSE: bool, const R: usize>(states: &LaneStates) -> Rows<R> {
+    std::array::from_fn(|j| match (POSE, j) {
+        (true, 0..=4) => states.q[j],
+        (false, 0) => states.q[3],
+        _ => states.v[j + 2 - R],
+    })
+}
+
+/// Writes the integrated rows back into `states`.
+#[inline(always)]
+fn scatter<const POSE: bool, const R: usize>(states: &mut LaneStates, rows: &Rows<R>) {
+    for (j, row) in rows.iter().enumerate() {
+        match (POSE, j) {
+            (true, 0..=4) => states.q[j] = *row,
+            (false, 0) => states.q[3] = *row,
+            _ => states.v[j + 2 - R] = *row,
+        }
+    }
+}
+
+/// The RK4 substeps of [`integrate_zoh`](crate::integrate_zoh), lane-wise, on the rows of
+/// [`Rows`]: all of the state with `POSE` (R = 7), ψ and V alone without it (R = 3).
+#[inline(always)]
+fn integrate<const POSE: bool, const R: usize>(
+    c: &LaneConstants,
+    states: &mut LaneStates,
+    period: &LanePeriod,
+) {
     let theta = if POSE {
         LaneAngles::new(&states.q[2])
     } else {
@@ -325,74 +368,72 @@ fn integrate<const POSE: bool>(c: &LaneConstants, states: &mut LaneStates, perio
         half[i] = 0.5 * hs[i];
         sixth[i] = hs[i] / 6.0;
     }
-    let mut s = *states;
+    let mut s = gather::<POSE, R>(states);
     for [d_t, d_mid, d_end] in &period.d {
         let f =
-            |x: &LaneStates, d: &[Lanes; 2]| derivative::<POSE>(c, &theta, &psi, x, &period.tau, d);
-        let k1 = f(&s, d_t);
-        let k2 = f(&axpy::<POSE>(&s, &half, &k1), d_mid);
-        let k3 = f(&axpy::<POSE>(&s, &half, &k2), d_mid);
-        let k4 = f(&axpy::<POSE>(&s, &hs, &k3), d_end);
-        let combine = |x: &mut Lanes, k1: &Lanes, k2: &Lanes, k3: &Lanes, k4: &Lanes| {
+            |x: &Rows<R>, d: &[Lanes; 2]| derivative::<POSE, R>(c, &theta, &psi, x, &period.tau, d);
+        // (k1 + 2 k2 + 2 k3 + k4) h/6, summed left to right as the scalar integrator sums it,
+        // but as each k comes, so that only the sum and the last k stay live.
+        let k = f(&s, d_t);
+        let mut sum = k;
+        let k = f(&axpy(&s, &half, &k), d_mid);
+        add_scaled(&mut sum, &k, 2.0);
+        let k = f(&axpy(&s, &half, &k), d_mid);
+        add_scaled(&mut sum, &k, 2.0);
+        let k = f(&axpy(&s, &hs, &k), d_end);
+        for j in 0..R {
             for i in 0..LANES {
-                x[i] += (k1[i] + k2[i] * 2.0 + k3[i] * 2.0 + k4[i]) * sixth[i];
+                s[j][i] += (sum[j][i] + k[j][i]) * sixth[i];
             }
-        };
-        for j in 0..5 {
-            if POSE || j == 3 {
-                combine(&mut s.q[j], &k1.q[j], &k2.q[j], &k3.q[j], &k4.q[j]);
-            }
-        }
-        for j in 0..2 {
-            combine(&mut s.v[j], &k1.v[j], &k2.v[j], &k3.v[j], &k4.v[j]);
         }
     }
-    *states = s;
+    scatter::<POSE, R>(states, &s);
 }
 
-/// s + h·k (of ψ and V alone without `POSE`).
+/// sum + k·w, row by row.
 #[inline(always)]
-fn axpy<const POSE: bool>(s: &LaneStates, h: &Lanes, k: &LaneStates) -> LaneStates {
-    // Indexed loops: a chain of the q and v iterators kept the compiler from vectorising.
-    let mut out = *s;
-    for j in 0..5 {
-        if !(POSE || j == 3) {
-            continue;
-        }
+fn add_scaled<const R: usize>(sum: &mut Rows<R>, k: &Rows<R>, w: f64) {
+    for j in 0..R {
         for i in 0..LANES {
-            out.q[j][i] += k.q[j][i] * h[i];
+            sum[j][i] += k[j][i] * w;
         }
     }
-    for j in 0..2 {
+}
+
+/// s + h·k.
+#[inline(always)]
+fn axpy<const R: usize>(s: &Rows<R>, h: &Lanes, k: &Rows<R>) -> Rows<R> {
+    // Indexed loops: chained iterators kept the compiler from vectorising.
+    let mut out = *s;
+    for j in 0..R {
         for i in 0..LANES {
-            out.v[j][i] += k.v[j][i] * h[i];
+            out[j][i] += k[j][i] * h[i];
         }
     }
     out
 }
 
 /// q̇ = S(q)V and V̇ = M⁻¹(Nτ − V_mV) + d (eq. 1, 13, 14) by [`cleared_acceleration`], as
-/// `derivative_near` in model.rs.
-/// Without `POSE`, the rates of x, y, θ and φ are left at zero.
+/// `derivative_near` in model.rs, of the rows of [`Rows`].
 #[inline(always)]
-fn derivative<const POSE: bool>(
+fn derivative<const POSE: bool, const R: usize>(
     c: &LaneConstants,
     theta: &LaneAngles,
     psi: &LaneAngles,
-    s: &LaneStates,
+    s: &Rows<R>,
     tau: &[Lanes; 2],
     d: &[Lanes; 2],
-) -> LaneStates {
-    let (sin_psi, cos_psi) = psi.sin_cos_near(&s.q[3]);
+) -> Rows<R> {
+    let (sin_psi, cos_psi) = psi.sin_cos_near(&s[psi_row(POSE)]);
     let (sin_theta, cos_theta) = if POSE {
-        theta.sin_cos_near(&s.q[2])
+        theta.sin_cos_near(&s[2])
     } else {
         ([0.0; LANES], [0.0; LANES])
     };
-    let mut k = LaneStates::default();
+    let mut k = [[0.0; LANES]; R];
     for i in 0..LANES {
         // The scalar integrator's expression, lane by lane: the loop vectorises it.
-        let (v, psi_dot) = (s.v[0][i], s.v[1][i]);
+        let (v, psi_dot) = (s[R - 2][i], s[R - 1][i]);
         let (accel, tan) = cleared_acceleration(
             &c.lane(i),
             sin_psi[i],
@@ -401,14 +442,14 @@ fn derivative<const POSE: bool>(
             [tau[0][i], tau[1][i]],
             [d[0][i], d[1][i]],
         );
-        k.v[0][i] = accel[0];
-        k.v[1][i] = accel[1];
-        k.q[3][i] = psi_dot;
+        k[R - 2][i] = accel[0];
+        k[R - 1][i] = accel[1];
+        k[psi_row(POSE)][i] = psi_dot;
         if POSE {
-            k.q[0][i] = v * cos_theta[i];
-            k.q[1][i] = v * sin_theta[i];
-            k.q[2][i] = v * tan * c.inv_d[i];
-            k.q[4][i] = v * c.inv_a[i];
+            k[0][i] = v * cos_theta[i];
+            k[1][i] = v * sin_theta[i];
+            k[2][i] = v * tan * c.inv_d[i];
+            k[4][i] = v * c.inv_a[i];
         }
     }
     k
@@ -652,7 +693,7 @@ mod tests {
         let everything = |c: &LaneConstants, s: &mut LaneStates, p: &LanePeriod| {
             integrate_zoh_lanes(c, s, p, Integrated::Everything)
         };
-        for integrator in [everything, integrate::<true>] {
+        for integrator in [everything, integrate::<true, 7>] {
             let mut s = states;
             integrator(&c, &mut s, &period);
             for (lane, e) in expected.iter().enumerate() {

@@ -87,31 +87,21 @@ impl Steering {
     }
 }
 
-/// How far from [`Angle::value`] [`Angle::sin_cos_near`] uses its series (rad).
-pub(crate) const NEAR_LIMIT: f64 = 0.1;
+/// How far from [`Angle::value`] [`Angle::sin_cos_near`] uses its series (rad): ten times the
+/// offset a stage of one 1 ms period reaches at 1 rad/s.
+pub(crate) const NEAR_LIMIT: f64 = 0.01;
 
 /// The Taylor coefficients of sin δ / δ − 1 and 1 − cos δ, by powers of δ², signs alternating
-/// in the Horner forms of [`Angle::sin_cos_near`].
-pub(crate) const SIN_TAYLOR: [f64; 5] = [
-    1.0 / 6.0,
-    1.0 / 120.0,
-    1.0 / 5040.0,
-    1.0 / 362_880.0,
-    1.0 / 39_916_800.0,
-];
-pub(crate) const COS_TAYLOR: [f64; 6] = [
-    0.5,
-    1.0 / 24.0,
-    1.0 / 720.0,
-    1.0 / 40_320.0,
-    1.0 / 3_628_800.0,
-    1.0 / 479_001_600.0,
-];
+/// in the Horner forms of [`Angle::sin_cos_near`]. For |δ| ≤ [`NEAR_LIMIT`] the first omitted
+/// terms, δ⁸/9! of sin δ / δ and δ⁸/8! of cos δ, are below 3e-21: a 1e-5 of the last place.
+pub(crate) const SIN_TAYLOR: [f64; 3] = [1.0 / 6.0, 1.0 / 120.0, 1.0 / 5040.0];
+pub(crate) const COS_TAYLOR: [f64; 3] = [0.5, 1.0 / 24.0, 1.0 / 720.0];
 
 /// An angle with its sine and cosine, so that angles close to it need no libm call.
 ///
-/// Within one control period θ and ψ move by at most a few hundredths of a radian, and the
-/// 16 RK4 stages would otherwise spend most of the step in `sin`/`cos`.
+/// Within one 1 ms control period θ and ψ move by a few thousandths of a radian (their rates
+/// are a few rad/s), and the 16 RK4 stages would otherwise spend most of the step in
+/// `sin`/`cos`.
 #[derive(Debug, Clone, Copy)]
 pub struct Angle {
     pub value: f64,
@@ -127,8 +117,8 @@ impl Angle {
     }
 
     /// (sin x, cos x) by the angle-addition formula from this angle, with the Taylor series of
-    /// the offset δ = x − value: for |δ| ≤ 0.1 the first omitted terms are below 1e-22, so the
-    /// result is exact to rounding; farther away it falls back to libm.
+    /// the offset δ = x − value: for |δ| ≤ [`NEAR_LIMIT`] the first omitted terms are below
+    /// 3e-21, so the result is exact to rounding; farther away it falls back to libm.
     #[inline]
     pub fn sin_cos_near(&self, x: f64) -> (f64, f64) {
         let d = x - self.value;
@@ -144,12 +134,11 @@ impl Angle {
 /// batched integrators share, so that both round alike.
 #[inline(always)]
 pub(crate) fn near_series(sin0: f64, cos0: f64, d: f64) -> (f64, f64) {
-    const S: [f64; 5] = SIN_TAYLOR;
-    const C: [f64; 6] = COS_TAYLOR;
+    const S: [f64; 3] = SIN_TAYLOR;
+    const C: [f64; 3] = COS_TAYLOR;
     let d2 = d * d;
-    let sin_d = d * (1.0 - d2 * (S[0] - d2 * (S[1] - d2 * (S[2] - d2 * (S[3] - d2 * S[4])))));
-    let cos_d =
-        1.0 - d2 * (C[0] - d2 * (C[1] - d2 * (C[2] - d2 * (C[3] - d2 * (C[4] - d2 * C[5])))));
+    let sin_d = d * (1.0 - d2 * (S[0] - d2 * (S[1] - d2 * S[2])));
+    let cos_d = 1.0 - d2 * (C[0] - d2 * (C[1] - d2 * C[2]));
     (sin0 * cos_d + cos0 * sin_d, cos0 * cos_d - sin0 * sin_d)
 }
 

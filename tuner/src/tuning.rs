@@ -271,14 +271,12 @@ impl TuningProblem {
             .collect()
     }
 
-    /// Cycles between looks at the cost so far: with an effort term it takes the metrics'
-    /// summary, too dear for every cycle.
+    /// Cycles between looks at the cost so far. Any spacing is exact (a run stopped later has
+    /// a cost further above the cutoff); a look every cycle cost 5 % of an ITAE GWO run, and
+    /// with an effort term it takes the metrics' summary, dearer still. A run goes on for at
+    /// most 15 cycles past its stop.
     fn check_every(&self) -> u64 {
-        if self.effort_weight > 0.0 {
-            16
-        } else {
-            1
-        }
+        16
     }
 
     /// Whether a run whose metrics so far are `m` can stop at `cutoff`.
