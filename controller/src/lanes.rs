@@ -4,8 +4,8 @@
 //!
 //! Each lane performs the scalar law's IEEE operations in the scalar law's order (eq. 19, 24,
 //! 27, 28, the model of eq. 13 inverted by [`torque_for_lanes`]); vector add, mul and div
-//! round as their scalar forms do. The sine and cosine of ψ are libm's, lane by lane, as the
-//! scalar law takes them.
+//! round as their scalar forms do. The sine and cosine of ψ are the model's
+//! ([`plant::sin_cos`]), as the scalar law takes them, with each lane's anchor kept.
 //!
 //! [`Controller::compute_with_reference`]: crate::Controller::compute_with_reference
 
@@ -14,7 +14,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::law::{lyapunov, synergetic_acceleration, velocity_error, MacroVariable};
-use plant::lanes::{torque_for_lanes, LaneConstants, Lanes, LANES};
+use plant::lanes::{torque_for_lanes, LaneConstants, Lanes, SinCosLanes, LANES};
 use plant::{ModelConstants, RobotParameters};
 use shared::{FieldError, GainSet, LawKind, Scenario};
 
@@ -28,8 +28,8 @@ pub struct LawLanes {
     pub sigma: [Lanes; 2],
     /// L = ½σᵀσ (eq. 28).
     pub lyapunov: Lanes,
-    /// sin ψ and cos ψ of the measured ψ (libm's): an integrator starting from the same ψ may
-    /// take them.
+    /// sin ψ and cos ψ of the measured ψ ([`plant::sin_cos`]): an integrator starting from the
+    /// same ψ may take them.
     pub sin_psi: Lanes,
     pub cos_psi: Lanes,
 }
@@ -47,6 +47,7 @@ pub struct SynergeticLanes {
     /// integrate yet), h after it. The loop asks for consecutive steps only.
     h: Lanes,
     dt: Lanes,
+    steering: SinCosLanes,
 }
 
 impl SynergeticLanes {
@@ -84,24 +85,20 @@ impl SynergeticLanes {
         v_d_dot: &[Lanes; 2],
     ) -> LawLanes {
         let mut out = LawLanes::default();
-        for i in 0..LANES {
-            // One libm call a lane, as the scalar law makes.
-            (out.sin_psi[i], out.cos_psi[i]) = psi[i].sin_cos();
-        }
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx512f") {
                 // SAFETY: the CPU supports AVX-512F, checked just above.
-                unsafe { self.law_avx512(v, v_d, v_d_dot, &mut out) };
+                unsafe { self.law_avx512(v, psi, v_d, v_d_dot, &mut out) };
                 return out;
             }
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU supports AVX2, checked just above.
-                unsafe { self.law_avx2(v, v_d, v_d_dot, &mut out) };
+                unsafe { self.law_avx2(v, psi, v_d, v_d_dot, &mut out) };
                 return out;
             }
         }
-        self.law(v, v_d, v_d_dot, &mut out);
+        self.law(v, psi, v_d, v_d_dot, &mut out);
         out
     }
 
@@ -110,11 +107,12 @@ impl SynergeticLanes {
     fn law_avx512(
         &mut self,
         v: &[Lanes; 2],
+        psi: &Lanes,
         v_d: &[Lanes; 2],
         v_d_dot: &[Lanes; 2],
         out: &mut LawLanes,
     ) {
-        self.law(v, v_d, v_d_dot, out)
+        self.law(v, psi, v_d, v_d_dot, out)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -122,16 +120,25 @@ impl SynergeticLanes {
     fn law_avx2(
         &mut self,
         v: &[Lanes; 2],
+        psi: &Lanes,
         v_d: &[Lanes; 2],
         v_d_dot: &[Lanes; 2],
         out: &mut LawLanes,
     ) {
-        self.law(v, v_d, v_d_dot, out)
+        self.law(v, psi, v_d, v_d_dot, out)
     }
 
     /// eq. 24, 19, 27 and 28 in every lane.
     #[inline(always)]
-    fn law(&mut self, v: &[Lanes; 2], v_d: &[Lanes; 2], v_d_dot: &[Lanes; 2], out: &mut LawLanes) {
+    fn law(
+        &mut self,
+        v: &[Lanes; 2],
+        psi: &Lanes,
+        v_d: &[Lanes; 2],
+        v_d_dot: &[Lanes; 2],
+        out: &mut LawLanes,
+    ) {
+        (out.sin_psi, out.cos_psi) = self.steering.sin_cos(psi);
         let mut accel = [[0.0; LANES]; 2];
         // The scalar law's functions, lane by lane: the loop vectorises them.
         let pair = |x: &[Lanes; 2], i: usize| [x[0][i], x[1][i]];

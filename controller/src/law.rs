@@ -2,7 +2,8 @@
 //! counterpart, and the PI and sliding-mode baselines. Pure functions of plain data.
 
 use plant::{
-    integrate_zoh, Angle, Dynamics, ModelConstants, RobotParameters, RobotState, Steering,
+    integrate_zoh, Angle, Dynamics, ModelConstants, RobotParameters, RobotState, SinCosCache,
+    Steering,
 };
 pub use shared::contract::gains::validate_gains;
 pub use shared::{ControlOutput, LawKind};
@@ -134,6 +135,8 @@ pub struct Controller {
     previous: Option<(u64, [f64; 2])>,
     /// The measured ψ with the sine and cosine the last period's law took of it.
     psi: Option<Angle>,
+    /// The anchor of ψ's [`plant::sin_cos`], kept from period to period.
+    steering_trig: SinCosCache,
 }
 
 impl Controller {
@@ -154,6 +157,7 @@ impl Controller {
             pending_bumpless: None,
             previous: None,
             psi: None,
+            steering_trig: SinCosCache::default(),
             reference_scale: [
                 if scale[0] > 0.0 { scale[0] } else { 1.0 },
                 if scale[1] > 0.0 { scale[1] } else { 1.0 },
@@ -187,7 +191,7 @@ impl Controller {
 
     /// The measured ψ of the last [`compute`](Self::compute), with the sine and cosine its law
     /// took of it (`sc` and `smc`; `None` for the others). A caller integrating the plant from
-    /// the same ψ may take them instead of asking libm again: they are its bits.
+    /// the same ψ may take them instead of computing them again: they are its bits.
     pub fn steering_angle(&self) -> Option<Angle> {
         self.psi
     }
@@ -195,7 +199,7 @@ impl Controller {
     /// [`Steering`] at the measured ψ, kept for [`steering_angle`](Self::steering_angle).
     #[inline]
     fn steering(&mut self, psi: f64) -> Steering {
-        let angle = Angle::new(psi);
+        let angle = self.steering_trig.angle(psi);
         self.psi = Some(angle);
         Steering::from_sin_cos(angle.sin, angle.cos)
     }

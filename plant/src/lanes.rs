@@ -16,8 +16,8 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::model::{
-    cleared_acceleration, near_series, Angle, Dynamics, ModelConstants, Steering, NEAR_LIMIT,
-    RK4_SUBSTEPS,
+    anchor, cleared_acceleration, near_series, Angle, Dynamics, ModelConstants, Steering,
+    NEAR_LIMIT, RK4_SUBSTEPS,
 };
 use crate::RobotState;
 use shared::PlantOptions;
@@ -113,7 +113,8 @@ pub struct LanePeriod {
     /// `d[j][s][i]`: substep j, stage time s (t_j, t_j + h_s/2, t_j + h_s), channel i.
     pub d: [[[Lanes; 2]; 3]; SUBSTEPS],
     /// ψ with its sine and cosine where the caller has them already (the law's, taken from
-    /// the same state): a lane whose ψ has these very bits takes them instead of libm's.
+    /// the same state): a lane whose ψ has these very bits takes them instead of computing
+    /// them again.
     pub steering: [Option<Angle>; LANES],
 }
 
@@ -231,6 +232,57 @@ pub fn torque_for_lanes(
     tau
 }
 
+/// [`sin_cos`](crate::sin_cos) of each lane, with each lane's last anchor kept (as
+/// [`SinCosCache`](crate::SinCosCache) keeps one): the series in vector form for every lane,
+/// libm only for a lane whose angle moved to another anchor. The same bits as the scalar
+/// function.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SinCosLanes {
+    /// Each lane's anchor with its libm sine and cosine, once `known`.
+    anchor: Lanes,
+    sin: Lanes,
+    cos: Lanes,
+    known: [bool; LANES],
+}
+
+impl SinCosLanes {
+    #[inline(always)]
+    pub fn sin_cos(&mut self, x: &Lanes) -> (Lanes, Lanes) {
+        let mut a = [0.0; LANES];
+        let mut moved = [false; LANES];
+        for i in 0..LANES {
+            a[i] = anchor(x[i]);
+            moved[i] = (a[i].to_bits() != self.anchor[i].to_bits()) | !self.known[i];
+        }
+        if moved.contains(&true) {
+            for i in 0..LANES {
+                if moved[i] {
+                    self.anchor[i] = a[i];
+                    (self.sin[i], self.cos[i]) = a[i].sin_cos();
+                    self.known[i] = true;
+                }
+            }
+        }
+        let (mut sin, mut cos) = ([0.0; LANES], [0.0; LANES]);
+        let mut far = [false; LANES];
+        for i in 0..LANES {
+            let d = x[i] - a[i];
+            (sin[i], cos[i]) = near_series(self.sin[i], self.cos[i], d);
+            // An angle beyond 2⁴⁴, where the anchor is not the nearest: libm, as the scalar
+            // function falls back to.
+            far[i] = d.abs() > NEAR_LIMIT;
+        }
+        if far.contains(&true) {
+            for i in 0..LANES {
+                if far[i] {
+                    (sin[i], cos[i]) = x[i].sin_cos();
+                }
+            }
+        }
+        (sin, cos)
+    }
+}
+
 /// θ or ψ of each lane at the period's start, with its sine and cosine ([`Angle`]).
 #[derive(Clone, Copy)]
 struct LaneAngles {
@@ -240,7 +292,8 @@ struct LaneAngles {
 }
 
 impl LaneAngles {
-    /// One libm call per lane and period, as the scalar integrator makes.
+    /// The model's [`sin_cos`](crate::sin_cos) of each lane, as the scalar integrator takes
+    /// them once a period.
     #[inline(always)]
     fn new(value: &Lanes) -> Self {
         let mut a = LaneAngles {
@@ -249,13 +302,13 @@ impl LaneAngles {
             cos: [0.0; LANES],
         };
         for i in 0..LANES {
-            (a.sin[i], a.cos[i]) = value[i].sin_cos();
+            (a.sin[i], a.cos[i]) = crate::sin_cos(value[i]);
         }
         a
     }
 
     /// As [`new`](Self::new), but a lane whose angle has the bits of its `given` one takes the
-    /// given sine and cosine: the same bits as libm's, without the call.
+    /// given sine and cosine: the same bits as [`sin_cos`](crate::sin_cos)'s, without the call.
     #[inline(always)]
     fn given_or_new(value: &Lanes, given: &[Option<Angle>; LANES]) -> Self {
         let mut a = LaneAngles {
@@ -266,7 +319,7 @@ impl LaneAngles {
         for i in 0..LANES {
             (a.sin[i], a.cos[i]) = match given[i] {
                 Some(g) if g.value.to_bits() == value[i].to_bits() => (g.sin, g.cos),
-                _ => value[i].sin_cos(),
+                _ => crate::sin_cos(value[i]),
             };
         }
         a
@@ -541,6 +594,33 @@ impl LaneLimits {
 mod tests {
     use super::*;
     use crate::{integrate_zoh, zoh_stage_disturbances, RobotParameters};
+
+    /// Each lane answers as [`crate::sin_cos`] does, bit for bit: lanes that stay by their
+    /// anchor, cross to the next, jump, or hold what is not finite.
+    #[test]
+    fn the_lanes_sine_and_cosine_are_the_model_s_bits() {
+        let mut lanes = SinCosLanes::default();
+        for k in 0..5000 {
+            let t = k as f64 * 1e-3;
+            let x: Lanes = std::array::from_fn(|lane| match (lane, k % 700) {
+                (5, 0) => f64::NAN,
+                (6, 1) => -4e15,
+                (7, _) => 3.0 * (t + lane as f64).sin(),
+                _ => 0.5 * (2.0 * t + lane as f64).cos() - 0.1 * lane as f64,
+            });
+            let (sin, cos) = lanes.sin_cos(&x);
+            for lane in 0..LANES {
+                let (s, c) = crate::sin_cos(x[lane]);
+                assert_eq!(
+                    (sin[lane].to_bits(), cos[lane].to_bits()),
+                    (s.to_bits(), c.to_bits()),
+                    "lane {lane}, x = {}",
+                    x[lane]
+                );
+            }
+        }
+    }
+
     use shared::Scenario;
 
     /// Debug form: prints every f64 so that it reads back bit for bit, signed zeros included.

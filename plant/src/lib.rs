@@ -13,8 +13,9 @@ pub mod process;
 pub use disturbance::Disturbance;
 pub use faults::{FailSafe, FailSafeChange, PhysicsFaults};
 pub use model::{
-    distance_to_singularity, integrate_zoh, solve_2x2, state_derivative, zoh_stage_disturbances,
-    Angle, Dynamics, ModelConstants, RobotParameters, RobotState, Steering, RK4_SUBSTEPS,
+    distance_to_singularity, integrate_zoh, sin_cos, solve_2x2, state_derivative,
+    zoh_stage_disturbances, Angle, Dynamics, ModelConstants, RobotParameters, RobotState,
+    SinCosCache, Steering, RK4_SUBSTEPS,
 };
 
 use shared::{PlantOptions, Scenario};

@@ -70,9 +70,10 @@ pub struct Steering {
 }
 
 impl Steering {
+    /// The trigonometry of ψ, with the model's [`sin_cos`].
     #[inline]
     pub fn new(psi: f64) -> Self {
-        let (sin, cos) = psi.sin_cos();
+        let (sin, cos) = sin_cos(psi);
         Self::from_sin_cos(sin, cos)
     }
 
@@ -110,8 +111,16 @@ pub struct Angle {
 }
 
 impl Angle {
+    /// The angle with the model's [`sin_cos`].
     #[inline]
     pub fn new(value: f64) -> Self {
+        let (sin, cos) = sin_cos(value);
+        Self { value, sin, cos }
+    }
+
+    /// The angle with libm's sine and cosine: an anchor of [`sin_cos`].
+    #[inline]
+    fn of_libm(value: f64) -> Self {
         let (sin, cos) = value.sin_cos();
         Self { value, sin, cos }
     }
@@ -126,6 +135,56 @@ impl Angle {
             return x.sin_cos();
         }
         near_series(self.sin, self.cos, d)
+    }
+}
+
+/// The anchors of [`sin_cos`] are the multiples of this power of two (rad), so that x's
+/// nearest one and the offset from it are exact.
+pub(crate) const ANCHOR_STEP: f64 = 1.0 / 128.0;
+
+/// x's nearest multiple of [`ANCHOR_STEP`], ties to even, by adding and taking away 1.5 · 2⁵²
+/// (exact for |x| < 2⁴⁴; beyond, [`sin_cos`] falls back to libm). Plain adds, so that the
+/// lanes' form vectorises.
+#[inline(always)]
+pub(crate) fn anchor(x: f64) -> f64 {
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    ((x / ANCHOR_STEP + ROUND) - ROUND) * ANCHOR_STEP
+}
+
+/// The model's sine and cosine of an angle: libm's at its nearest anchor a ([`anchor`]),
+/// carried to x by the near series over δ = x − a, |δ| ≤ 1/256 (within an ulp or so of
+/// libm's own). A pure function of x, as libm is; what it buys is that a caller that keeps the
+/// anchor's sine and cosine ([`SinCosCache`], the lanes' `SinCosLanes`) needs no libm call
+/// while the angle stays within 1/256 of it, which ψ does for several periods at a time, and
+/// the lanes get the same bits in vector form.
+#[inline]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    Angle::of_libm(anchor(x)).sin_cos_near(x)
+}
+
+/// [`sin_cos`] with the last anchor's libm sine and cosine kept: the same bits, one libm call
+/// per anchor instead of per angle.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SinCosCache {
+    anchor: Option<Angle>,
+}
+
+impl SinCosCache {
+    #[inline]
+    pub fn sin_cos(&mut self, x: f64) -> (f64, f64) {
+        let a = anchor(x);
+        let anchor = match self.anchor {
+            Some(known) if known.value.to_bits() == a.to_bits() => known,
+            _ => *self.anchor.insert(Angle::of_libm(a)),
+        };
+        anchor.sin_cos_near(x)
+    }
+
+    /// `x` as an [`Angle`] with [`SinCosCache::sin_cos`].
+    #[inline]
+    pub fn angle(&mut self, x: f64) -> Angle {
+        let (sin, cos) = self.sin_cos(x);
+        Angle { value: x, sin, cos }
     }
 }
 
@@ -431,7 +490,8 @@ pub fn integrate_zoh(
     let tau = Vector2::from(tau);
     let d = |t: f64| Vector2::from(disturbance(t));
     let mut s = StateVectors::from(start);
-    // One libm call per angle and period; the stages take theirs from the nearby angles.
+    // The model's sine and cosine once per angle and period; the stages take theirs from the
+    // nearby angles.
     let theta = Angle::new(s.q[2]);
     let psi = Angle::new(s.q[3]);
     for j in 0..RK4_SUBSTEPS {
@@ -560,7 +620,8 @@ mod tests {
         for base in [-3.0, -0.7, 0.0, 0.4, 1.5, 2.9] {
             let angle = Angle::new(base);
             for k in -100..=100 {
-                let x = base + k as f64 * 1e-3;
+                // Offsets up to NEAR_LIMIT, where the series ends.
+                let x = base + k as f64 * 1e-4;
                 let (s, c) = angle.sin_cos_near(x);
                 assert!(
                     (s - x.sin()).abs() < 4e-16 && (c - x.cos()).abs() < 4e-16,
@@ -569,6 +630,58 @@ mod tests {
             }
             let far = base + 0.5;
             assert_eq!(angle.sin_cos_near(far), far.sin_cos());
+        }
+    }
+
+    /// The model's sine and cosine: within 2 ulp of libm's on both sides of every anchor and
+    /// at the ties between two, libm's own beyond 2⁴⁴, NaN for what is not finite.
+    #[test]
+    fn the_model_sine_and_cosine_are_libm_s_to_rounding() {
+        let ulp = |y: f64| f64::EPSILON * y.abs().max(f64::MIN_POSITIVE);
+        for k in -1000..=1000 {
+            let a = k as f64 * ANCHOR_STEP;
+            for x in [
+                a,
+                a + ANCHOR_STEP / 2.0,
+                a - ANCHOR_STEP / 2.0,
+                a + 1e-3,
+                a - 3e-3,
+                1e5 + a,
+            ] {
+                let (s, c) = sin_cos(x);
+                assert!((s - x.sin()).abs() <= 2.0 * ulp(x.sin()), "sin {x}: {s}");
+                assert!((c - x.cos()).abs() <= 2.0 * ulp(x.cos()), "cos {x}: {c}");
+            }
+        }
+        assert_eq!(anchor(0.5 * ANCHOR_STEP), 0.0, "ties to even");
+        assert_eq!(anchor(1.5 * ANCHOR_STEP), 2.0 * ANCHOR_STEP);
+        for huge in [3e13, -1e17, 1e300] {
+            assert_eq!(sin_cos(huge), huge.sin_cos());
+        }
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let (s, c) = sin_cos(bad);
+            assert!(s.is_nan() && c.is_nan(), "{bad}");
+        }
+    }
+
+    /// The cache answers as the function does, bit for bit, as the angle wanders over anchors
+    /// and jumps.
+    #[test]
+    fn the_cache_gives_sin_cos_bits() {
+        let mut cache = SinCosCache::default();
+        for k in 0..20_000 {
+            let t = k as f64 * 1e-3;
+            let x = match k {
+                5000 => 1e20,
+                5001 => f64::NAN,
+                _ => 0.6 * (2.0 * t).sin() + 0.01 * t,
+            };
+            let (want, got) = (sin_cos(x), cache.sin_cos(x));
+            assert_eq!(
+                (want.0.to_bits(), want.1.to_bits()),
+                (got.0.to_bits(), got.1.to_bits()),
+                "{x}"
+            );
         }
     }
 
