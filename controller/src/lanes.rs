@@ -75,31 +75,30 @@ impl SynergeticLanes {
     }
 
     /// One period of every lane from the measured V and ψ and the reference V_d, V̇_d of the
-    /// lane's step; each lane's next call is its next step. A lane without a controller
-    /// computes on whatever it holds, harmlessly.
+    /// lane's step, into `out` (every field written); each lane's next call is its next step.
+    /// A lane without a controller computes on whatever it holds, harmlessly.
     pub fn compute(
         &mut self,
         v: &[Lanes; 2],
         psi: &Lanes,
         v_d: &[Lanes; 2],
         v_d_dot: &[Lanes; 2],
-    ) -> LawLanes {
-        let mut out = LawLanes::default();
+        out: &mut LawLanes,
+    ) {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx512f") {
                 // SAFETY: the CPU supports AVX-512F, checked just above.
-                unsafe { self.law_avx512(v, psi, v_d, v_d_dot, &mut out) };
-                return out;
+                unsafe { self.law_avx512(v, psi, v_d, v_d_dot, out) };
+                return;
             }
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU supports AVX2, checked just above.
-                unsafe { self.law_avx2(v, psi, v_d, v_d_dot, &mut out) };
-                return out;
+                unsafe { self.law_avx2(v, psi, v_d, v_d_dot, out) };
+                return;
             }
         }
-        self.law(v, psi, v_d, v_d_dot, &mut out);
-        out
+        self.law(v, psi, v_d, v_d_dot, out);
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -229,7 +228,8 @@ mod tests {
                 }
                 states.push((state, reference));
             }
-            let out = lanes.compute(&v, &psi, &v_d, &v_d_dot);
+            let mut out = LawLanes::default();
+            lanes.compute(&v, &psi, &v_d, &v_d_dot, &mut out);
             for (lane, (state, reference)) in states.iter().enumerate() {
                 let want = scalar[lane].compute_with_reference(step, state, *reference);
                 let got = (

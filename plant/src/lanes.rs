@@ -456,11 +456,12 @@ fn add_scaled<const R: usize>(sum: &mut Rows<R>, k: &Rows<R>, w: f64) {
 /// s + h·k.
 #[inline(always)]
 fn axpy<const R: usize>(s: &Rows<R>, h: &Lanes, k: &Rows<R>) -> Rows<R> {
-    // Indexed loops: chained iterators kept the compiler from vectorising.
-    let mut out = *s;
+    // Indexed loops: chained iterators kept the compiler from vectorising. Written into a
+    // fresh array rather than a copy of s, which the compiler kept as a copy in memory.
+    let mut out = [[0.0; LANES]; R];
     for j in 0..R {
         for i in 0..LANES {
-            out[j][i] += k[j][i] * h[i];
+            out[j][i] = s[j][i] + k[j][i] * h[i];
         }
     }
     out

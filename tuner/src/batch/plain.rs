@@ -22,7 +22,7 @@ use crate::simulation::{
     completed, non_finite_law, stopped_by_caller, Continue, GainUpdates, SimulationRun,
     SimulationSetup,
 };
-use controller::lanes::SynergeticLanes;
+use controller::lanes::{LawLanes, SynergeticLanes};
 use controller::{reference_at, GainSchedule, LawKind, ReferenceAt};
 use plant::lanes::{
     integrate_zoh_lanes, Integrated, LaneConstants, LaneLimits, LanePeriod, LaneStates, LANES,
@@ -199,6 +199,8 @@ fn plain_loop(
     let mut pending = plain.iter().copied();
     let mut lanes: [Option<PlainRun>; LANES] = std::array::from_fn(|_| None);
     let mut law = SynergeticLanes::default();
+    // The law's output, written in place each period (returned by value, it was a memcpy).
+    let mut out = LawLanes::default();
     let mut constants = LaneConstants::default();
     let mut limits = LaneLimits::default();
     let mut states = LaneStates::default();
@@ -271,7 +273,7 @@ fn plain_loop(
         if !running.contains(&true) {
             break;
         }
-        let out = law.compute(&states.v, &states.q[3], &v_d, &v_d_dot);
+        law.compute(&states.v, &states.q[3], &v_d, &v_d_dot, &mut out);
         // The scalar loop's test of the law's output, then its metrics, before the actuators.
         let mut finite = [true; LANES];
         for lane in 0..LANES {
