@@ -423,17 +423,18 @@ fn integrate<const POSE: bool, const R: usize>(
     }
     let mut s = gather::<POSE, R>(states);
     for [d_t, d_mid, d_end] in &period.d {
-        let f =
-            |x: &Rows<R>, d: &[Lanes; 2]| derivative::<POSE, R>(c, &theta, &psi, x, &period.tau, d);
+        let f = |step: Option<(&Lanes, &Rows<R>)>, d: &[Lanes; 2]| {
+            derivative::<POSE, R>(c, &theta, &psi, &s, step, &period.tau, d)
+        };
         // (k1 + 2 k2 + 2 k3 + k4) h/6, summed left to right as the scalar integrator sums it,
         // but as each k comes, so that only the sum and the last k stay live.
-        let k = f(&s, d_t);
+        let k = f(None, d_t);
         let mut sum = k;
-        let k = f(&axpy(&s, &half, &k), d_mid);
+        let k = f(Some((&half, &k)), d_mid);
         add_scaled(&mut sum, &k, 2.0);
-        let k = f(&axpy(&s, &half, &k), d_mid);
+        let k = f(Some((&half, &k)), d_mid);
         add_scaled(&mut sum, &k, 2.0);
-        let k = f(&axpy(&s, &hs, &k), d_end);
+        let k = f(Some((&hs, &k)), d_end);
         for j in 0..R {
             for i in 0..LANES {
                 s[j][i] += (sum[j][i] + k[j][i]) * sixth[i];
@@ -453,20 +454,6 @@ fn add_scaled<const R: usize>(sum: &mut Rows<R>, k: &Rows<R>, w: f64) {
     }
 }
 
-/// s + h·k.
-#[inline(always)]
-fn axpy<const R: usize>(s: &Rows<R>, h: &Lanes, k: &Rows<R>) -> Rows<R> {
-    // Indexed loops: chained iterators kept the compiler from vectorising. Written into a
-    // fresh array rather than a copy of s, which the compiler kept as a copy in memory.
-    let mut out = [[0.0; LANES]; R];
-    for j in 0..R {
-        for i in 0..LANES {
-            out[j][i] = s[j][i] + k[j][i] * h[i];
-        }
-    }
-    out
-}
-
 /// q̇ = S(q)V and V̇ = M⁻¹(Nτ − V_mV) + d (eq. 1, 13, 14) by [`cleared_acceleration`], as
 /// `derivative_near` in model.rs, of the rows of [`Rows`].
 #[inline(always)]
@@ -475,19 +462,33 @@ fn derivative<const POSE: bool, const R: usize>(
     theta: &LaneAngles,
     psi: &LaneAngles,
     s: &Rows<R>,
+    step: Option<(&Lanes, &Rows<R>)>,
     tau: &[Lanes; 2],
     d: &[Lanes; 2],
 ) -> Rows<R> {
-    let (sin_psi, cos_psi) = psi.sin_cos_near(&s[psi_row(POSE)]);
+    // The stage's state s + h·k, formed where it is read instead of stored first (a stored
+    // one went through memory); `step` is known at each inlined call, so this is no branch.
+    let at = |j: usize, i: usize| match step {
+        Some((h, k)) => s[j][i] + k[j][i] * h[i],
+        None => s[j][i],
+    };
+    let row = |j: usize| -> Lanes {
+        let mut x = [0.0; LANES];
+        for i in 0..LANES {
+            x[i] = at(j, i);
+        }
+        x
+    };
+    let (sin_psi, cos_psi) = psi.sin_cos_near(&row(psi_row(POSE)));
     let (sin_theta, cos_theta) = if POSE {
-        theta.sin_cos_near(&s[2])
+        theta.sin_cos_near(&row(2))
     } else {
         ([0.0; LANES], [0.0; LANES])
     };
     let mut k = [[0.0; LANES]; R];
     for i in 0..LANES {
         // The scalar integrator's expression, lane by lane: the loop vectorises it.
-        let (v, psi_dot) = (s[R - 2][i], s[R - 1][i]);
+        let (v, psi_dot) = (at(R - 2, i), at(R - 1, i));
         let (accel, tan) = cleared_acceleration(
             &c.lane(i),
             sin_psi[i],
