@@ -634,7 +634,8 @@ mod tests {
     }
 
     /// The model's sine and cosine: within 2 ulp of libm's on both sides of every anchor and
-    /// at the ties between two, libm's own beyond 2⁴⁴, NaN for what is not finite.
+    /// at the ties between two; libm's own far out (there an angle is its own anchor, or too
+    /// far from it for the series); NaN for what is not finite.
     #[test]
     fn the_model_sine_and_cosine_are_libm_s_to_rounding() {
         let ulp = |y: f64| f64::EPSILON * y.abs().max(f64::MIN_POSITIVE);
