@@ -378,13 +378,14 @@ impl TuningObjective<'_> {
         }
     }
 
+    /// The gain set at an optimiser's position (k1, k2, T1, T2).
+    fn gains(x: &[f64]) -> GainSet {
+        GainSet::from_array(x.try_into().expect("a position holds the four gains"))
+    }
+
+    /// The memo's key: the gain set's bits.
     fn key(x: &[f64]) -> [u64; 4] {
-        [
-            x[0].to_bits(),
-            x[1].to_bits(),
-            x[2].to_bits(),
-            x[3].to_bits(),
-        ]
+        Self::gains(x).to_array().map(f64::to_bits)
     }
 
     fn known(&self) -> std::sync::MutexGuard<'_, HashMap<[u64; 4], f64>> {
@@ -414,10 +415,7 @@ impl Objective for TuningObjective<'_> {
         let unknown: Vec<usize> = (0..xs.len()).filter(|&i| values[i].is_none()).collect();
         self.repeated
             .fetch_add(xs.len() - unknown.len(), Ordering::Relaxed);
-        let gains: Vec<GainSet> = unknown
-            .iter()
-            .map(|&i| GainSet::new(xs[i][0], xs[i][1], xs[i][2], xs[i][3]))
-            .collect();
+        let gains: Vec<GainSet> = unknown.iter().map(|&i| Self::gains(xs[i])).collect();
         let scores = self.problem.evaluate_batch_below(&gains, cutoff);
         let mut known = self.known();
         let mut stopped = 0;
@@ -472,8 +470,7 @@ pub fn tune(
     let optimiser = GreyWolfOptimiser::new(config, problem.bounds()?)?;
     let objective = TuningObjective::new(problem);
     let result = optimiser.optimise_with_progress(&objective, progress)?;
-    let p = &result.best_position;
-    let gains = GainSet::new(p[0], p[1], p[2], p[3]);
+    let gains = TuningObjective::gains(&result.best_position);
     Ok(TuningResult {
         gains,
         evaluation: problem.evaluate(gains),
