@@ -93,7 +93,7 @@ impl Steering {
 pub(crate) const NEAR_LIMIT: f64 = 0.01;
 
 /// The Taylor coefficients of sin δ / δ − 1 and 1 − cos δ, by powers of δ², signs alternating
-/// in the Horner forms of [`Angle::sin_cos_near`]. For |δ| ≤ [`NEAR_LIMIT`] the first omitted
+/// in the forms of [`near_series`]. For |δ| ≤ [`NEAR_LIMIT`] the first omitted
 /// terms, δ⁸/9! of sin δ / δ and δ⁸/8! of cos δ, are below 3e-21: a 1e-5 of the last place.
 pub(crate) const SIN_TAYLOR: [f64; 3] = [1.0 / 6.0, 1.0 / 120.0, 1.0 / 5040.0];
 pub(crate) const COS_TAYLOR: [f64; 3] = [0.5, 1.0 / 24.0, 1.0 / 720.0];
@@ -190,14 +190,17 @@ impl SinCosCache {
 
 /// (sin x, cos x) from (sin x₀, cos x₀) and δ = x − x₀ by the series of
 /// [`Angle::sin_cos_near`], without its range check: the one expression the scalar and the
-/// batched integrators share, so that both round alike.
+/// batched integrators share, so that both round alike. The polynomials in δ² go by Estrin's
+/// scheme (δ⁴ beside δ²), not Horner's: the same operations, but a shorter chain of them,
+/// which each of the 16 RK4 stages of a period waits on.
 #[inline(always)]
 pub(crate) fn near_series(sin0: f64, cos0: f64, d: f64) -> (f64, f64) {
     const S: [f64; 3] = SIN_TAYLOR;
     const C: [f64; 3] = COS_TAYLOR;
     let d2 = d * d;
-    let sin_d = d * (1.0 - d2 * (S[0] - d2 * (S[1] - d2 * S[2])));
-    let cos_d = 1.0 - d2 * (C[0] - d2 * (C[1] - d2 * C[2]));
+    let d4 = d2 * d2;
+    let sin_d = d - (d * d2) * ((S[0] - d2 * S[1]) + d4 * S[2]);
+    let cos_d = 1.0 - d2 * ((C[0] - d2 * C[1]) + d4 * C[2]);
     (sin0 * cos_d + cos0 * sin_d, cos0 * cos_d - sin0 * sin_d)
 }
 
