@@ -115,7 +115,17 @@ pub struct LanePeriod {
     /// ψ with its sine and cosine where the caller has them already (the law's, taken from
     /// the same state): a lane whose ψ has these very bits takes them instead of computing
     /// them again.
-    pub steering: [Option<Angle>; LANES],
+    steering: GivenAngles,
+}
+
+/// Each lane's given angle with its sine and cosine, if `known`: [`Option<Angle>`] lane by
+/// lane, as arrays, so that a period sets and compares them in vector form.
+#[derive(Debug, Clone, Copy, Default)]
+struct GivenAngles {
+    value: Lanes,
+    sin: Lanes,
+    cos: Lanes,
+    known: [bool; LANES],
 }
 
 impl LanePeriod {
@@ -128,7 +138,21 @@ impl LanePeriod {
 
     /// Lane `lane`'s ψ with its sine and cosine, if known ([`LanePeriod::steering`]).
     pub fn set_steering(&mut self, lane: usize, steering: Option<Angle>) {
-        self.steering[lane] = steering;
+        let g = &mut self.steering;
+        g.known[lane] = steering.is_some();
+        if let Some(a) = steering {
+            (g.value[lane], g.sin[lane], g.cos[lane]) = (a.value, a.sin, a.cos);
+        }
+    }
+
+    /// Every lane's ψ, all known: `value` with sine `sin` and cosine `cos`.
+    pub fn set_steering_lanes(&mut self, value: &Lanes, sin: &Lanes, cos: &Lanes) {
+        self.steering = GivenAngles {
+            value: *value,
+            sin: *sin,
+            cos: *cos,
+            known: [true; LANES],
+        };
     }
 
     /// Lane `lane`'s disturbances at the stage times.
@@ -310,17 +334,22 @@ impl LaneAngles {
     /// As [`new`](Self::new), but a lane whose angle has the bits of its `given` one takes the
     /// given sine and cosine: the same bits as [`sin_cos`](crate::sin_cos)'s, without the call.
     #[inline(always)]
-    fn given_or_new(value: &Lanes, given: &[Option<Angle>; LANES]) -> Self {
+    fn given_or_new(value: &Lanes, given: &GivenAngles) -> Self {
         let mut a = LaneAngles {
             value: *value,
-            sin: [0.0; LANES],
-            cos: [0.0; LANES],
+            sin: given.sin,
+            cos: given.cos,
         };
+        let mut taken = [false; LANES];
         for i in 0..LANES {
-            (a.sin[i], a.cos[i]) = match given[i] {
-                Some(g) if g.value.to_bits() == value[i].to_bits() => (g.sin, g.cos),
-                _ => crate::sin_cos(value[i]),
-            };
+            taken[i] = given.known[i] & (given.value[i].to_bits() == value[i].to_bits());
+        }
+        if taken.contains(&false) {
+            for i in 0..LANES {
+                if !taken[i] {
+                    (a.sin[i], a.cos[i]) = crate::sin_cos(value[i]);
+                }
+            }
         }
         a
     }

@@ -27,7 +27,7 @@ use controller::{reference_at, GainSchedule, LawKind, ReferenceAt};
 use plant::lanes::{
     integrate_zoh_lanes, Integrated, LaneConstants, LaneLimits, LanePeriod, LaneStates, LANES,
 };
-use plant::{check_step, Angle, ModelConstants, PhysicsFaults, RobotParameters};
+use plant::{check_step, ModelConstants, PhysicsFaults, RobotParameters};
 use shared::contract::faults::{Fault, FaultMonitor};
 use shared::{MetricsAccumulator, MetricsLanes, MetricsSoFar, Outcome, Reference};
 
@@ -314,16 +314,7 @@ fn plain_loop(
             }
         }
         period.tau = limits.saturate(&held);
-        for lane in 0..LANES {
-            period.set_steering(
-                lane,
-                Some(Angle {
-                    value: states.q[3][lane],
-                    sin: out.sin_psi[lane],
-                    cos: out.cos_psi[lane],
-                }),
-            );
-        }
+        period.set_steering_lanes(&states.q[3], &out.sin_psi, &out.cos_psi);
         integrate_zoh_lanes(
             &constants,
             &mut states,
