@@ -191,8 +191,8 @@ impl SinCosCache {
 /// (sin x, cos x) from (sin x₀, cos x₀) and δ = x − x₀ by the series of
 /// [`Angle::sin_cos_near`], without its range check: the one expression the scalar and the
 /// batched integrators share, so that both round alike. The polynomials in δ² go by Estrin's
-/// scheme (δ⁴ beside δ²), not Horner's: the same operations, but a shorter chain of them,
-/// which each of the 16 RK4 stages of a period waits on.
+/// scheme (δ⁴ beside δ²), not Horner's: one multiplication more (δ⁴, for both), but a shorter
+/// chain of them, which each of the 16 RK4 stages of a period waits on.
 #[inline(always)]
 pub(crate) fn near_series(sin0: f64, cos0: f64, d: f64) -> (f64, f64) {
     const S: [f64; 3] = SIN_TAYLOR;
