@@ -304,6 +304,8 @@ fn a_3_ms_delay_diverges_t_0_002_and_spares_t_0_004() {
                 "455,497,0.002,0.002",
                 "--gains",
                 "455,497,0.004,0.004",
+                "--gains",
+                "1,1,0.002,0.002",
             ],
         );
         s["results"].as_array().unwrap().clone()
@@ -312,6 +314,9 @@ fn a_3_ms_delay_diverges_t_0_002_and_spares_t_0_004() {
     assert_ne!(r[0]["status"], "completed", "{}", r[0]);
     assert!(r[0]["t_s"].as_f64().unwrap() <= 0.25, "{}", r[0]);
     assert_eq!(r[1]["status"], "completed", "{}", r[1]);
+    // The exact-model GWO ISE set: within 0.21 s.
+    assert_ne!(r[2]["status"], "completed", "{}", r[2]);
+    assert!(r[2]["t_s"].as_f64().unwrap() <= 0.21, "{}", r[2]);
 
     let r = delayed("slalom", "limited");
     assert_eq!(r[1]["status"], "completed", "{}", r[1]);
