@@ -436,6 +436,7 @@ fn integrate<const POSE: bool, const R: usize>(
     states: &mut LaneStates,
     period: &LanePeriod,
 ) {
+    const { assert!(R == if POSE { 7 } else { 3 }, "R is the row count of POSE") };
     let theta = if POSE {
         LaneAngles::new(&states.q[2])
     } else {

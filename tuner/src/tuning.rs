@@ -73,6 +73,12 @@ pub struct Evaluation {
     pub reached: f64,
 }
 
+/// Cycles between looks at a run's cost so far. Any spacing is exact (a run stopped later has
+/// a cost further above the cutoff); a look every cycle cost 5 % of an ITAE GWO run, and with
+/// an effort term it takes the metrics' summary, dearer still. A run goes on for at most 15
+/// cycles past its stop.
+const CHECK_EVERY: u64 = 16;
+
 impl TuningProblem {
     /// Tuning with the design's defaults: bounds of DESIGN.md §5, no effort term.
     pub fn new(scenario: Scenario, law: LawKind, criterion: Criterion) -> Self {
@@ -189,7 +195,7 @@ impl TuningProblem {
         let mut total = 0.0;
         let runs = simulate_batch_while(&setups, |i, m| match robust.risk {
             Risk::Mean => {
-                if !m.samples().is_multiple_of(self.check_every()) {
+                if !m.samples().is_multiple_of(CHECK_EVERY) {
                     return Continue::Yes;
                 }
                 let cost = self.cost_so_far(m).min(PENALTY);
@@ -271,22 +277,12 @@ impl TuningProblem {
             .collect()
     }
 
-    /// Cycles between looks at the cost so far. Any spacing is exact (a run stopped later has
-    /// a cost further above the cutoff); a look every cycle cost 5 % of an ITAE GWO run, and
-    /// with an effort term it takes the metrics' summary, dearer still. A run goes on for at
-    /// most 15 cycles past its stop.
-    fn check_every(&self) -> u64 {
-        16
-    }
-
     /// Whether a run whose metrics so far are `m` can stop at `cutoff`.
     fn stop_at(&self, m: BatchMetrics, cutoff: f64) -> Continue {
         // Only the cost of a completed run is bounded below by its cost so far; a run that
         // will fail scores ≥ PENALTY, so stopping is safe only for cutoffs below that.
         let stop_allowed = cutoff < PENALTY;
-        if stop_allowed
-            && m.samples().is_multiple_of(self.check_every())
-            && self.cost_so_far(m) >= cutoff
+        if stop_allowed && m.samples().is_multiple_of(CHECK_EVERY) && self.cost_so_far(m) >= cutoff
         {
             Continue::Stop
         } else {
