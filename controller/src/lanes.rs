@@ -14,6 +14,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::law::{lyapunov, synergetic_acceleration, velocity_error, MacroVariable};
+use multiversion::multiversion;
 use plant::lanes::{torque_for_lanes, LaneConstants, Lanes, SinCosLanes, LANES};
 use plant::{ModelConstants, RobotParameters};
 use shared::{FieldError, GainSet, LawKind, Scenario};
@@ -85,46 +86,7 @@ impl SynergeticLanes {
         v_d_dot: &[Lanes; 2],
         out: &mut LawLanes,
     ) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the CPU supports AVX-512F, checked just above.
-                unsafe { self.law_avx512(v, psi, v_d, v_d_dot, out) };
-                return;
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2, checked just above.
-                unsafe { self.law_avx2(v, psi, v_d, v_d_dot, out) };
-                return;
-            }
-        }
-        self.law(v, psi, v_d, v_d_dot, out);
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    fn law_avx512(
-        &mut self,
-        v: &[Lanes; 2],
-        psi: &Lanes,
-        v_d: &[Lanes; 2],
-        v_d_dot: &[Lanes; 2],
-        out: &mut LawLanes,
-    ) {
-        self.law(v, psi, v_d, v_d_dot, out)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn law_avx2(
-        &mut self,
-        v: &[Lanes; 2],
-        psi: &Lanes,
-        v_d: &[Lanes; 2],
-        v_d_dot: &[Lanes; 2],
-        out: &mut LawLanes,
-    ) {
-        self.law(v, psi, v_d, v_d_dot, out)
+        law_for_cpu(self, v, psi, v_d, v_d_dot, out)
     }
 
     /// eq. 24, 19, 27 and 28 in every lane.
@@ -163,6 +125,19 @@ impl SynergeticLanes {
         }
         out.tau = torque_for_lanes(&self.model, &out.sin_psi, &out.cos_psi, v, &accel);
     }
+}
+
+/// [`SynergeticLanes::law`] compiled for the widest vector unit the CPU has.
+#[multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+fn law_for_cpu(
+    lanes: &mut SynergeticLanes,
+    v: &[Lanes; 2],
+    psi: &Lanes,
+    v_d: &[Lanes; 2],
+    v_d_dot: &[Lanes; 2],
+    out: &mut LawLanes,
+) {
+    lanes.law(v, psi, v_d, v_d_dot, out)
 }
 
 #[cfg(test)]

@@ -20,6 +20,7 @@ use crate::model::{
     NEAR_LIMIT, RK4_SUBSTEPS,
 };
 use crate::RobotState;
+use multiversion::multiversion;
 use shared::PlantOptions;
 use std::f64::consts::FRAC_PI_2;
 
@@ -187,44 +188,14 @@ pub fn integrate_zoh_lanes(
     what: Integrated,
 ) {
     match what {
-        Integrated::Everything => dispatch::<true, 7>(c, states, period),
-        Integrated::SteeringAndVelocities => dispatch::<false, 3>(c, states, period),
+        Integrated::Everything => integrate_for_cpu::<true, 7>(c, states, period),
+        Integrated::SteeringAndVelocities => integrate_for_cpu::<false, 3>(c, states, period),
     }
 }
 
-#[inline(always)]
-fn dispatch<const POSE: bool, const R: usize>(
-    c: &LaneConstants,
-    states: &mut LaneStates,
-    period: &LanePeriod,
-) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU supports AVX-512F, checked just above.
-            return unsafe { integrate_avx512::<POSE, R>(c, states, period) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2, checked just above.
-            return unsafe { integrate_avx2::<POSE, R>(c, states, period) };
-        }
-    }
-    integrate::<POSE, R>(c, states, period)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn integrate_avx512<const POSE: bool, const R: usize>(
-    c: &LaneConstants,
-    states: &mut LaneStates,
-    period: &LanePeriod,
-) {
-    integrate::<POSE, R>(c, states, period)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn integrate_avx2<const POSE: bool, const R: usize>(
+/// [`integrate`] compiled for the widest vector unit the CPU has.
+#[multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+fn integrate_for_cpu<const POSE: bool, const R: usize>(
     c: &LaneConstants,
     states: &mut LaneStates,
     period: &LanePeriod,

@@ -24,6 +24,7 @@ use crate::simulation::{
 };
 use controller::lanes::{LawLanes, SynergeticLanes};
 use controller::{reference_at, GainSchedule, LawKind, ReferenceAt};
+use multiversion::multiversion;
 use plant::lanes::{
     integrate_zoh_lanes, Integrated, LaneConstants, LaneLimits, LanePeriod, LaneStates, LANES,
 };
@@ -142,41 +143,10 @@ impl PlainRun<'_> {
 }
 
 /// Runs the plain setups `plain` (indices into `setups`), each result into `results` at its
-/// index; `after_cycle` as in [`simulate_batch_while`](super::simulate_batch_while).
+/// index; `after_cycle` as in [`simulate_batch_while`](super::simulate_batch_while). Compiled
+/// for the widest vector unit the CPU has.
+#[multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
 pub(super) fn simulate_plain(
-    setups: &[SimulationSetup],
-    plain: &[usize],
-    after_cycle: &mut impl FnMut(usize, BatchMetrics) -> Continue,
-    results: &mut Results,
-) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU supports AVX-512F, checked just above.
-            return unsafe { simulate_plain_avx512(setups, plain, after_cycle, results) };
-        }
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2, checked just above.
-            return unsafe { simulate_plain_avx2(setups, plain, after_cycle, results) };
-        }
-    }
-    plain_loop(setups, plain, after_cycle, results)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn simulate_plain_avx512(
-    setups: &[SimulationSetup],
-    plain: &[usize],
-    after_cycle: &mut impl FnMut(usize, BatchMetrics) -> Continue,
-    results: &mut Results,
-) {
-    plain_loop(setups, plain, after_cycle, results)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn simulate_plain_avx2(
     setups: &[SimulationSetup],
     plain: &[usize],
     after_cycle: &mut impl FnMut(usize, BatchMetrics) -> Continue,

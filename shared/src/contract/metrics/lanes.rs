@@ -12,6 +12,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::{ChannelAccumulator, LyapunovSummary, MetricsAccumulator, RiseTime, TotalCriteria};
+use multiversion::multiversion;
 
 /// One channel's accumulators, by lane.
 #[derive(Debug, Clone, Copy)]
@@ -190,18 +191,7 @@ impl<const N: usize> MetricsLanes<N> {
         if self.rising.iter().any(|&r| r) {
             self.record_rise(t, y);
         }
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the CPU supports AVX-512F, checked just above.
-                return unsafe { self.record_avx512(t, e, y, tau, lyapunov) };
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2, checked just above.
-                return unsafe { self.record_avx2(t, e, y, tau, lyapunov) };
-            }
-        }
-        self.record_lanes(t, e, y, tau, lyapunov)
+        record_for_cpu(self, t, e, y, tau, lyapunov)
     }
 
     /// The rise times of the lanes that have one to settle, by the scalar code, before the
@@ -218,32 +208,6 @@ impl<const N: usize> MetricsLanes<N> {
             }
             self.rising[lane] = self.channels.iter().any(|ch| ch.rise[lane].pending());
         }
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx512f")]
-    fn record_avx512(
-        &mut self,
-        t: &[f64; N],
-        e: &[[f64; N]; 2],
-        y: &[[f64; N]; 2],
-        tau: &[[f64; N]; 2],
-        lyapunov: &[f64; N],
-    ) {
-        self.record_lanes(t, e, y, tau, lyapunov)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn record_avx2(
-        &mut self,
-        t: &[f64; N],
-        e: &[[f64; N]; 2],
-        y: &[[f64; N]; 2],
-        tau: &[[f64; N]; 2],
-        lyapunov: &[f64; N],
-    ) {
-        self.record_lanes(t, e, y, tau, lyapunov)
     }
 
     /// Everything of [`MetricsAccumulator::record`] but the rise time, lane by lane.
@@ -315,6 +279,19 @@ impl<const N: usize> MetricsLanes<N> {
             self.samples[i] += 1;
         }
     }
+}
+
+/// [`MetricsLanes::record_lanes`] compiled for the widest vector unit the CPU has.
+#[multiversion(targets("x86_64+avx512f", "x86_64+avx2"))]
+fn record_for_cpu<const N: usize>(
+    m: &mut MetricsLanes<N>,
+    t: &[f64; N],
+    e: &[[f64; N]; 2],
+    y: &[[f64; N]; 2],
+    tau: &[[f64; N]; 2],
+    lyapunov: &[f64; N],
+) {
+    m.record_lanes(t, e, y, tau, lyapunov)
 }
 
 /// The metrics of a run under way, as the batched loop's caller sees them: the run's own
