@@ -14,10 +14,10 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::law::{lyapunov, synergetic_acceleration, velocity_error, MacroVariable};
+use contract::{FieldError, GainSet, LawKind, Scenario};
 use multiversion::multiversion;
 use plant::lanes::{torque_for_lanes, LaneConstants, Lanes, SinCosLanes, LANES};
 use plant::{ModelConstants, RobotParameters};
-use shared::{FieldError, GainSet, LawKind, Scenario};
 
 /// What the law gives each lane for one period.
 #[derive(Debug, Clone, Copy, Default)]
@@ -60,7 +60,7 @@ impl SynergeticLanes {
         gains: GainSet,
         scenario: &Scenario,
     ) -> Result<(), FieldError> {
-        shared::validate_gains(LawKind::Sc, &gains, scenario.dt_s)?;
+        contract::validate_gains(LawKind::Sc, &gains, scenario.dt_s)?;
         let params = RobotParameters::from(&scenario.modelled_plant());
         self.model.set(lane, &ModelConstants::new(&params));
         let (k, t) = (gains.k(), gains.t());
@@ -156,7 +156,7 @@ mod tests {
             s.plant.wheelbase *= 1.0 - 0.02 * x;
             if lane % 2 == 1 {
                 // The law's model is off: it must invert the nominal one.
-                s.model = Some(shared::ModelParameters::of(
+                s.model = Some(contract::ModelParameters::of(
                     &Scenario::resolve("slalom").unwrap().plant,
                 ));
             }

@@ -1,13 +1,13 @@
 //! The control laws: the paper's synergetic law (eq. 27) sampled at h, its exact discrete
 //! counterpart, and the PI and sliding-mode baselines. Pure functions of plain data.
 
+pub use contract::gains::validate_gains;
+pub use contract::{ControlOutput, LawKind};
+use contract::{FieldError, GainSet, Reference, Scenario};
 use plant::{
     integrate_zoh, Angle, Dynamics, ModelConstants, RobotParameters, RobotState, SinCosCache,
     Steering,
 };
-pub use shared::contract::gains::validate_gains;
-pub use shared::{ControlOutput, LawKind};
-use shared::{FieldError, GainSet, Reference, Scenario};
 
 /// V_d and V̇_d at one step (eq. 24's reference and its derivative).
 pub type ReferenceAt = ([f64; 2], [f64; 2]);
@@ -179,7 +179,7 @@ impl Controller {
         &mut self,
         gains: GainSet,
         bumpless: bool,
-    ) -> Result<(), shared::contract::gains::GainRefusal> {
+    ) -> Result<(), contract::gains::GainRefusal> {
         validate_gains(self.law, &gains, self.dt)?;
         if bumpless {
             let old = self.pending_bumpless.unwrap_or(self.gains.k());
@@ -352,7 +352,7 @@ mod tests {
     fn sc_refuses_t_below_half_h_with_a_hint() {
         let err =
             validate_gains(LawKind::Sc, &GainSet::new(10.0, 10.0, 0.0002, 0.1), 1e-3).unwrap_err();
-        assert_eq!(err.field, shared::contract::gains::GainField::T1);
+        assert_eq!(err.field, contract::gains::GainField::T1);
         assert!(err.to_string().contains("sc-discrete"), "{err}");
         assert!(validate_gains(
             LawKind::ScDiscrete,

@@ -5,7 +5,6 @@
 pub mod fuzzy;
 pub mod lanes;
 pub mod law;
-pub mod process;
 pub mod schedule;
 
 pub use law::{

@@ -8,8 +8,8 @@
 //! function, so lockstep and offline runs stay equal.
 
 use crate::fuzzy::{FuzzyConfig, FuzzyConfigError, It2FuzzyScheduler};
-use shared::contract::inputs::INITIAL_FUZZY_SOURCE;
-use shared::{
+use contract::inputs::INITIAL_FUZZY_SOURCE;
+use contract::{
     validate_gains, ConfigError, GainSet, LawKind, ResolvedRun, Scenario, SchedulerChoice,
     SchedulerKind,
 };
@@ -75,11 +75,8 @@ impl GainSchedule {
     /// report.json's record of the scheduled sets: from the second cycle on, a new set every
     /// cycle (id 1 is the first the supervisor hands over; the trace has them all). `None` for
     /// `Fixed`.
-    pub fn scheduled_use(
-        &self,
-        scenario: &Scenario,
-    ) -> Option<shared::contract::report::GainSetUse> {
-        Some(shared::contract::report::GainSetUse {
+    pub fn scheduled_use(&self, scenario: &Scenario) -> Option<contract::report::GainSetUse> {
+        Some(contract::report::GainSetUse {
             id: 1,
             from_s: scenario.dt_s,
             gains: self.initial_gains(scenario)?,
@@ -113,7 +110,7 @@ pub fn load_fuzzy_config(path: Option<&Path>) -> Result<FuzzyConfig, ConfigError
         return Ok(FuzzyConfig::default());
     };
     let file = path.display().to_string();
-    let config: FuzzyConfig = shared::contract::config::load_toml(path)?;
+    let config: FuzzyConfig = contract::config::load_toml(path)?;
     config
         .validate()
         .map_err(|err| fuzzy_config_error(&file, err))?;

@@ -2,7 +2,7 @@
 //! reduction and however far out the input: counted by the shared allocator, on this thread only.
 
 use controller::fuzzy::{FuzzyConfig, It2FuzzyScheduler, TypeReduction};
-use shared::os::alloc_counter::{thread_allocations as allocations, CountingAllocator};
+use ipc::os::alloc_counter::{thread_allocations as allocations, CountingAllocator};
 
 #[global_allocator]
 static ALLOCATOR: CountingAllocator = CountingAllocator;

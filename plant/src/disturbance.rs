@@ -1,9 +1,9 @@
 //! Disturbances d on the velocity dynamics (eq. 14, 42, 43), built from a scenario's list.
 
+use contract::DisturbanceSpec;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use shared::DisturbanceSpec;
 
 /// The sum of a scenario's disturbances.
 #[derive(Debug, Clone, Default)]

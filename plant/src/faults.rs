@@ -1,13 +1,13 @@
-//! Physics faults acting inside the plant (see [`shared::contract::faults`]), and the plant's fail-safe.
+//! Physics faults acting inside the plant (see [`contract::faults`]), and the plant's fail-safe.
 //!
 //! Pure: the plant process and `tuner sim` run the same code, which is what makes a fault plan
 //! run in lockstep give the same trace as `tuner sim --faults`.
 
 use crate::{safe_torque, Plant};
+use contract::faults::{DisturbanceShape, Fault, MAX_TORQUE_DELAY_S};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use shared::contract::faults::{DisturbanceShape, Fault, MAX_TORQUE_DELAY_S};
 use std::f64::consts::PI;
 
 /// The physics faults of a run: what they add to d, to the sensed velocities and to the
@@ -260,7 +260,7 @@ mod tests {
     use super::*;
 
     fn faults(text: &str) -> PhysicsFaults {
-        let plan: shared::contract::faults::FaultPlan = toml::from_str(text).unwrap();
+        let plan: contract::faults::FaultPlan = toml::from_str(text).unwrap();
         PhysicsFaults::new(&plan.fault, 1e-3)
     }
 

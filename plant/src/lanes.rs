@@ -20,8 +20,8 @@ use crate::model::{
     NEAR_LIMIT, RK4_SUBSTEPS,
 };
 use crate::RobotState;
+use contract::PlantOptions;
 use multiversion::multiversion;
-use shared::PlantOptions;
 use std::f64::consts::FRAC_PI_2;
 
 /// Plants integrated together: one AVX-512 register of f64, two of AVX2.
@@ -624,7 +624,7 @@ mod tests {
         }
     }
 
-    use shared::Scenario;
+    use contract::Scenario;
 
     /// Debug form: prints every f64 so that it reads back bit for bit, signed zeros included.
     fn bits(s: &RobotState) -> String {

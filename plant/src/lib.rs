@@ -8,7 +8,6 @@ pub mod disturbance;
 pub mod faults;
 pub mod lanes;
 pub mod model;
-pub mod process;
 
 pub use disturbance::Disturbance;
 pub use faults::{FailSafe, FailSafeChange, PhysicsFaults};
@@ -18,7 +17,7 @@ pub use model::{
     SinCosCache, Steering, RK4_SUBSTEPS,
 };
 
-use shared::{PlantOptions, Scenario};
+use contract::{PlantOptions, Scenario};
 
 /// Missing torque cycles after which the plant brakes (the plant process's default).
 pub const DEFAULT_FAILSAFE_AFTER: u32 = 3;
@@ -50,12 +49,12 @@ pub enum PlantStop {
 impl PlantStop {
     /// The run's outcome when the plant refuses to go on: the one mapping that `tuner sim` and
     /// the supervisor both report.
-    pub fn outcome(&self) -> shared::Outcome {
+    pub fn outcome(&self) -> contract::Outcome {
         let (status, t_s) = match self {
-            PlantStop::Singular { t_s, .. } => (shared::Status::Singular, *t_s),
-            PlantStop::Diverged { t_s, .. } => (shared::Status::Diverged, *t_s),
+            PlantStop::Singular { t_s, .. } => (contract::Status::Singular, *t_s),
+            PlantStop::Diverged { t_s, .. } => (contract::Status::Diverged, *t_s),
         };
-        shared::Outcome {
+        contract::Outcome {
             status,
             message: self.to_string(),
             t_s,

@@ -3,8 +3,8 @@
 //! Closed forms of M = SᵀM̄S, V_m = Sᵀ(M̄Ṡ + V̄_mS) and N = SᵀN̄, checked against the numerical
 //! projection of the paper's 5×5 matrices in `tests/projection.rs`.
 
+use contract::PlantOptions;
 use nalgebra::{Matrix2, Vector2, Vector5};
-use shared::PlantOptions;
 
 /// Tab. 1 plus the wheel radius the paper leaves out.
 #[derive(Debug, Clone, Copy, PartialEq)]

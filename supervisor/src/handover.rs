@@ -7,12 +7,12 @@
 use crate::run::read_run_info;
 use anyhow::Context;
 use clap::Args;
-use shared::contract::gains::RefusedGainSet;
-use shared::contract::wire::{EventSample, GainSample, GainSource};
-use shared::ipc::{self, Inlet, Outlet, Role, RunId, Topic};
-use shared::{ConfigError, GainFile, GainSet};
+use contract::gains::RefusedGainSet;
+use contract::{ConfigError, GainFile, GainSet};
+use ipc::{self, Inlet, Outlet, Role, RunId, Topic};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
+use wire::{EventSample, GainSample, GainSource};
 
 #[derive(Debug, Clone, Args)]
 pub struct GainsArgs {
@@ -130,7 +130,7 @@ pub fn run(args: &GainsArgs) -> anyhow::Result<i32> {
         if let Some((message, exit_code)) = answer {
             println!("{message}");
             // The supervisor records only gain sets whose publisher it can still look up
-            // (shared::ipc::provenance): keep ours a moment, for a supervisor a host stall
+            // (ipc::provenance): keep ours a moment, for a supervisor a host stall
             // held up, before it goes with this process.
             std::thread::sleep(RECORD_GRACE);
             drop(outlet);
@@ -150,7 +150,7 @@ pub fn run(args: &GainsArgs) -> anyhow::Result<i32> {
 mod tests {
     use super::*;
     use controller::{validate_gains, LawKind};
-    use shared::contract::wire::Event;
+    use wire::Event;
 
     /// The event the controller sends for a refused gain set (controller/src/process.rs `apply`).
     fn refused_by_the_controller(id: u64, gains: GainSet, h_s: f64) -> EventSample {

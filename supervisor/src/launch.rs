@@ -105,7 +105,7 @@ impl ChildProcess {
         // allocates nor takes a lock.
         unsafe {
             process.pre_exec(|| {
-                shared::os::realtime::die_with_parent(Signal::SIGTERM);
+                ipc::os::realtime::die_with_parent(Signal::SIGTERM);
                 Ok(())
             });
         }

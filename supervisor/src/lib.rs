@@ -1,7 +1,6 @@
 //! The supervisor: launches and watches the process graph, measures timing, records MCAP, hands
 //! over gain sets and writes the run folder.
 
-pub mod cli;
 pub mod handover;
 pub mod launch;
 pub mod live;

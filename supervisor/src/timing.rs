@@ -1,9 +1,9 @@
 //! Timing measured from the samples themselves (DESIGN.md §6): wake lateness, state→torque
 //! latency, controller compute time; recorded in HDR histograms at 1 ns resolution.
 
+use contract::report::Percentiles;
 use hdrhistogram::Histogram;
-use shared::contract::report::Percentiles;
-use shared::contract::wire::{StateSample, TorqueSample};
+use wire::{StateSample, TorqueSample};
 
 /// The plant wake lateness (ns) a state contributes to the lateness histogram, if any: every
 /// state but the first (which has no deadline before it) and the final one (sent on stop, not

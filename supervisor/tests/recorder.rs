@@ -2,9 +2,9 @@
 //! allocate, whether the queue has room or is full. A separate test binary because it installs
 //! its own global allocator.
 
-use shared::contract::wire::{Event, EventSample, Role, StateSample, TorqueSample};
-use shared::os::alloc_counter::{thread_allocations, CountingAllocator};
-use supervisor::recorder::{Record, Recorder, RecorderOptions, TimingRecord, HISTOGRAM_TOPIC};
+use ipc::os::alloc_counter::{thread_allocations, CountingAllocator};
+use supervisor_core::recorder::{Record, Recorder, RecorderOptions, TimingRecord, HISTOGRAM_TOPIC};
+use wire::{Event, EventSample, Role, StateSample, TorqueSample};
 
 // Counted per thread, so the writer thread's own (allowed) allocations are not counted.
 #[global_allocator]

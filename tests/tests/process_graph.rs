@@ -3,8 +3,8 @@
 mod common;
 
 use common::*;
-use shared::output::run_folder::Row;
-use shared::PlantOptions;
+use contract::PlantOptions;
+use output::run_folder::Row;
 use std::time::Duration;
 
 /// Runs `tuner sim` and a lockstep `supervisor run` with the same arguments; returns both folders.

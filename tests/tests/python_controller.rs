@@ -130,7 +130,7 @@ fn the_python_mirrors_have_the_layout_of_the_rust_wire_structs() {
     assert!(out.status.success(), "{}", text(&out));
     assert_eq!(
         String::from_utf8_lossy(&out.stdout),
-        shared::contract::wire::layout::layout_text()
+        wire::layout::layout_text()
     );
 }
 

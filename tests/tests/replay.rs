@@ -6,10 +6,10 @@
 mod common;
 
 use common::*;
+use contract::{GainSet, LawKind};
 use controller::Controller;
 use plant::RobotState;
 use serde_json::Value;
-use shared::{GainSet, LawKind};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 

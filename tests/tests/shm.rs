@@ -5,7 +5,7 @@
 mod common;
 
 use common::*;
-use shared::ipc::{run_files, RunId, STALE_AGE_ENV};
+use ipc::{run_files, RunId, STALE_AGE_ENV};
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;

@@ -129,11 +129,12 @@ fn seeds_and_thread_counts_do_what_they_say() {
         .join("a")
         .join(worst["scenario_file"].as_str().unwrap());
     // It replays the draw's mismatch: the plant as drawn, the law's model the nominal one.
-    let drawn = shared::Scenario::parse("worst", &std::fs::read_to_string(&file).unwrap()).unwrap();
-    let nominal = shared::Scenario::resolve("slalom").unwrap();
+    let drawn =
+        contract::Scenario::parse("worst", &std::fs::read_to_string(&file).unwrap()).unwrap();
+    let nominal = contract::Scenario::resolve("slalom").unwrap();
     assert_eq!(
         drawn.model,
-        Some(shared::ModelParameters::of(&nominal.plant))
+        Some(contract::ModelParameters::of(&nominal.plant))
     );
     assert_ne!(drawn.plant.mass, nominal.plant.mass);
     let sim = root.join("worst-sim");
@@ -275,7 +276,7 @@ fn bad_specs_exit_2_naming_the_file_and_field() {
 #[test]
 fn a_3_ms_delay_diverges_t_0_002_and_spares_t_0_004() {
     let (_t, root) = tmp("sweep-delay");
-    let slalom = shared::contract::scenario::BUILTIN_SCENARIOS
+    let slalom = contract::scenario::BUILTIN_SCENARIOS
         .iter()
         .find(|(name, _)| *name == "slalom")
         .unwrap()

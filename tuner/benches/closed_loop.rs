@@ -3,11 +3,11 @@
 //! choosing the gains every period; and 64 different such runs (plants, disturbances, gains) in
 //! one `simulate_batch`. BENCHMARKS.md records the figures.
 
+use contract::{GainSet, Scenario};
 use controller::fuzzy::{FuzzyConfig, It2FuzzyScheduler};
 use controller::LawKind;
 use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
-use shared::{GainSet, Scenario};
-use tuner::{simulate, simulate_batch, GainSchedule, SimulationSetup};
+use tuner_core::{simulate, simulate_batch, GainSchedule, SimulationSetup};
 
 #[path = "common/setups.rs"]
 mod setups;

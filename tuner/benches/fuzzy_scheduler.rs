@@ -35,7 +35,7 @@ fn fuzzy_scheduler(c: &mut Criterion) {
             b.iter(|| {
                 let (e_v, e_psi) = inputs[i % inputs.len()];
                 i += 1;
-                tuner::scheduled_gains(black_box(&scheduler), black_box([e_v, e_psi]))
+                tuner_core::scheduled_gains(black_box(&scheduler), black_box([e_v, e_psi]))
             })
         });
     }

@@ -6,11 +6,11 @@
 //! `cargo bench -p tuner --bench gwo_tuning [-- CRITERION]`, CRITERION one of ise, itse, iae,
 //! itae (default ise).
 
+use contract::{Criterion, GainSet, Scenario};
 use controller::LawKind;
-use shared::{Criterion, GainSet, Scenario};
 use std::time::Instant;
-use tuner::gwo::{FullEvaluation, GreyWolfOptimiser, GwoConfig};
-use tuner::tuning::{tune, TuningProblem};
+use tuner_core::gwo::{FullEvaluation, GreyWolfOptimiser, GwoConfig};
+use tuner_core::tuning::{tune, TuningProblem};
 
 fn config(threads: usize) -> GwoConfig {
     GwoConfig {

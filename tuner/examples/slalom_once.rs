@@ -12,10 +12,10 @@
 //! disturbance to them.
 
 use anyhow::Context;
+use contract::{GainSet, Scenario};
 use controller::fuzzy::{FuzzyConfig, It2FuzzyScheduler};
 use controller::LawKind;
-use shared::{GainSet, Scenario};
-use tuner::{simulate, simulate_batch, GainSchedule, SimulationSetup};
+use tuner_core::{simulate, simulate_batch, GainSchedule, SimulationSetup};
 
 #[path = "../benches/common/setups.rs"]
 mod setups;

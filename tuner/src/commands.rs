@@ -6,11 +6,11 @@ use crate::sweep::stats::Risk;
 use crate::tuning::{tune, RobustCriterion, TuningProblem, TuningResult, PENALTY};
 use anyhow::Context;
 use clap::Args;
+use contract::inputs::{resolve_scenario, COMMAND_LINE};
+use contract::{ConfigError, Criterion, FieldError, GainFile, Status};
 use controller::fuzzy::It2FuzzyScheduler;
 use controller::schedule::load_fuzzy_config;
 use controller::LawKind;
-use shared::contract::inputs::{resolve_scenario, COMMAND_LINE};
-use shared::{ConfigError, Criterion, FieldError, GainFile, Status};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -110,7 +110,7 @@ impl OptimiserArgs {
     /// A validated problem for `criterion`; errors name the flag.
     pub fn problem(
         &self,
-        scenario: shared::Scenario,
+        scenario: contract::Scenario,
         law: LawKind,
         criterion: Criterion,
     ) -> Result<TuningProblem, ConfigError> {
@@ -182,7 +182,7 @@ impl RobustArgs {
     /// without --robust.
     pub fn criterion(
         &self,
-        nominal: &shared::Scenario,
+        nominal: &contract::Scenario,
         optimiser_seed: u64,
     ) -> Result<Option<(RobustCriterion, toml::Table)>, ConfigError> {
         let Some(n) = self.robust else {
@@ -494,8 +494,7 @@ pub struct FuzzyEvalArgs {
 
 pub fn fuzzy_eval(args: &FuzzyEvalArgs) -> anyhow::Result<i32> {
     for (flag, value) in [("--e-v", args.e_v), ("--e-psi-dot", args.e_psi_dot)] {
-        shared::contract::config::require_finite(flag, value)
-            .map_err(|e| e.in_file(COMMAND_LINE))?;
+        contract::config::require_finite(flag, value).map_err(|e| e.in_file(COMMAND_LINE))?;
     }
     let config = load_fuzzy_config(args.config.as_deref())?;
     let scheduler = It2FuzzyScheduler::new(config).map_err(|e| {

@@ -13,13 +13,13 @@ use crate::table::PAPER_TABLE_3;
 use crate::tuning::{tune, TuningProblem};
 use anyhow::Context;
 use clap::Args;
+use contract::inputs::{resolve_scenario, COMMAND_LINE};
+use contract::metrics::ChannelMetrics;
+use contract::{ConfigError, Criterion, DisturbanceSpec, GainSet, Scenario, Status};
 use controller::fuzzy::It2FuzzyScheduler;
 use controller::schedule::{fuzzy_scheduler_for_law, GainSchedule};
 use controller::LawKind;
-use shared::contract::inputs::{resolve_scenario, COMMAND_LINE};
-use shared::contract::metrics::ChannelMetrics;
-use shared::output::{optional_seconds, run_directory};
-use shared::{ConfigError, Criterion, DisturbanceSpec, GainSet, Scenario, Status};
+use output::{optional_seconds, run_directory};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -531,7 +531,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<i32> {
         })?;
         bar.finish_and_clear();
         let g = result.gains;
-        let file = shared::GainFile {
+        let file = contract::GainFile {
             k1: g.k1,
             k2: g.k2,
             t1: g.t1,
@@ -560,7 +560,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<i32> {
             bar.finish_and_clear();
             let g = result.gains;
             let source = format!("{}-robust", gwo_source(problem.criterion));
-            let file = shared::GainFile {
+            let file = contract::GainFile {
                 k1: g.k1,
                 k2: g.k2,
                 t1: g.t1,
@@ -647,7 +647,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<i32> {
         .with_context(|| format!("cannot write {}", json_path.display()))?;
     if !args.no_plots {
         for variant in &comparison.variants {
-            let runs: Vec<(String, &[shared::TraceRow])> = comparison
+            let runs: Vec<(String, &[contract::TraceRow])> = comparison
                 .contenders
                 .iter()
                 .zip(&variant.runs)

@@ -8,12 +8,12 @@
 //! replay exactly as they happened, and an unchanged controller gives the recorded torques bit
 //! for bit.
 
+use contract::config::FieldError;
+use contract::{GainSet, LawKind, Scenario};
 use controller::{Controller, GainSchedule};
+use output::run_folder::{Mcap, RunFolderError, MCAP_FILE};
 use plant::RobotState;
 use serde::{Deserialize, Serialize};
-use shared::contract::config::FieldError;
-use shared::output::run_folder::{Mcap, RunFolderError, MCAP_FILE};
-use shared::{GainSet, LawKind, Scenario};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -430,7 +430,7 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub gains_file: Option<PathBuf>,
     #[command(flatten)]
-    pub scheduler: shared::output::SchedulerArgs,
+    pub scheduler: flags::run::SchedulerArgs,
     /// The largest |Δτ| (N·m) that still counts as the same torque; 0 asks for bit for bit.
     #[arg(long, default_value_t = 0.0)]
     pub tolerance: f64,
@@ -447,17 +447,17 @@ impl ReplayArgs {
     fn controller(
         &self,
         recording: &Recording,
-    ) -> Result<(ReplayedController, ReplaySource), shared::ConfigError> {
-        use shared::contract::inputs::COMMAND_LINE;
+    ) -> Result<(ReplayedController, ReplaySource), contract::ConfigError> {
+        use contract::inputs::COMMAND_LINE;
         let law = self.law.unwrap_or(recording.law);
         let given =
-            shared::output::gains_from_flags(self.gains.as_deref(), self.gains_file.as_deref())?;
+            flags::run::gains_from_flags(self.gains.as_deref(), self.gains_file.as_deref())?;
         let dt = recording.scenario.dt_s;
         if let Some((gains, _, file)) = &given {
-            shared::validate_gains(law, gains, dt)
+            contract::validate_gains(law, gains, dt)
                 .map_err(|e| FieldError::from(e).in_file(file.clone()))?;
         }
-        let choice = self.scheduler.choice(shared::SchedulerKind::Fixed)?;
+        let choice = self.scheduler.choice(contract::SchedulerKind::Fixed)?;
         let run = self.run.display().to_string();
         let source = |gains: String| ReplaySource {
             run: run.clone(),
@@ -465,8 +465,8 @@ impl ReplayArgs {
             gains,
             replaced: true,
         };
-        if choice.kind == shared::SchedulerKind::Fuzzy {
-            let mut resolved = shared::ResolvedRun {
+        if choice.kind == contract::SchedulerKind::Fuzzy {
+            let mut resolved = contract::ResolvedRun {
                 scenario: recording.scenario.clone(),
                 law,
                 gains: given.as_ref().map_or(recording.initial_gains, |g| g.0),
@@ -504,8 +504,8 @@ impl ReplayArgs {
 /// Runs `tuner replay`: 0 within the tolerance, 1 outside it, 2 for bad input.
 pub fn run(args: &ReplayArgs) -> anyhow::Result<i32> {
     if !(args.tolerance.is_finite() && args.tolerance >= 0.0) {
-        return Err(shared::ConfigError::new(
-            shared::COMMAND_LINE,
+        return Err(contract::ConfigError::new(
+            contract::COMMAND_LINE,
             "--tolerance",
             format!(
                 "is {}; it must be a finite number of N·m >= 0",

@@ -8,13 +8,14 @@
 //! at the start of that cycle without re-initialising the integral (the paper's way); see
 //! [`controller::schedule`].
 
+use contract::faults::FaultMonitor;
+use contract::report::FaultRecord;
+use contract::{
+    FieldError, GainSet, Metrics, MetricsAccumulator, Outcome, Report, ResolvedRun, Scenario,
+    Status, TraceRow,
+};
 use controller::{velocity_error, Controller, GainSchedule, LawKind, ReferenceMemo};
 use plant::{FailSafe, Plant, PlantStop, DEFAULT_FAILSAFE_AFTER};
-use shared::contract::faults::FaultMonitor;
-use shared::contract::report::FaultRecord;
-use shared::{
-    FieldError, GainSet, Metrics, MetricsAccumulator, Outcome, Scenario, Status, TraceRow,
-};
 
 /// Everything one run needs.
 #[derive(Debug, Clone)]
@@ -501,5 +502,37 @@ mod tests {
         .unwrap();
         assert_eq!(run.outcome.status, Status::Completed);
         assert!(run.metrics.v.mean_abs_error < 0.1, "{:?}", run.metrics.v);
+    }
+}
+
+/// Builds the report of an offline run.
+pub fn offline_report(
+    resolved: &ResolvedRun,
+    outcome: Outcome,
+    metrics: Metrics,
+    cycles: u64,
+) -> Report {
+    Report {
+        scenario: resolved.scenario.name.clone(),
+        law: resolved.law.name().to_string(),
+        scheduler: "fixed".to_string(),
+        mode: "offline".to_string(),
+        dt_s: resolved.scenario.dt_s,
+        duration_s: resolved.scenario.duration_s,
+        cycles,
+        initial_gains: resolved.gains,
+        outcome,
+        metrics,
+        timing: None,
+        samples: None,
+        live: None,
+        rejected: None,
+        faults: Vec::new(),
+        gain_sets: vec![contract::report::GainSetUse {
+            id: 0,
+            from_s: 0.0,
+            gains: resolved.gains,
+            source: resolved.gain_source.clone(),
+        }],
     }
 }

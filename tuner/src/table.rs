@@ -1,11 +1,10 @@
 //! `tuner table`: the paper's Tab. 3 rerun on our model, our numbers beside the paper's.
 
-use crate::cli::TableArgs;
 use crate::simulation::{simulate, SimulationSetup};
+use contract::{GainSet, Scenario, Status};
 use controller::LawKind;
+use output::optional_seconds;
 use serde::Serialize;
-use shared::output::optional_seconds;
-use shared::{GainSet, Scenario, Status};
 
 /// One column of Tab. 3 as printed in the paper (errata of DESIGN.md §8 applied to the labels).
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -131,10 +130,11 @@ pub fn compute(scenario: &Scenario) -> anyhow::Result<Vec<TableRow>> {
         .collect()
 }
 
-pub fn run(args: &TableArgs) -> anyhow::Result<i32> {
-    let scenario = Scenario::resolve(&args.scenario)?;
+/// `tuner table`: the rows on `scenario` (a name or a file), as a table or as JSON.
+pub fn run(scenario: &str, json: bool) -> anyhow::Result<i32> {
+    let scenario = Scenario::resolve(scenario)?;
     let rows = compute(&scenario)?;
-    if args.json {
+    if json {
         let doc = serde_json::json!({
             "scenario": scenario.name,
             "law": "sc",

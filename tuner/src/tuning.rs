@@ -15,14 +15,15 @@
 //! so far: finite, worse than any completed run, and still pointing the wolves towards gains that
 //! last longer. A gain set the law refuses scores 3·[`PENALTY`].
 
+use crate::batch::metrics_lanes::MetricsSoFar;
 use crate::batch::simulate_batch_while;
 use crate::batch::BatchMetrics;
 use crate::gwo::{Bounds, GreyWolfOptimiser, GwoConfig, GwoError, Objective};
 use crate::simulation::{simulate_while, Continue, SimulationRun, SimulationSetup};
 use crate::sweep::stats::Risk;
+use contract::gains::GainField;
+use contract::{Criterion, FieldError, GainSet, Metrics, Scenario, Status};
 use controller::LawKind;
-use shared::contract::gains::GainField;
-use shared::{Criterion, FieldError, GainSet, Metrics, MetricsSoFar, Scenario, Status};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
@@ -557,7 +558,7 @@ mod tests {
     #[test]
     fn batched_evaluations_equal_single_ones() {
         let mut problem = slalom(Criterion::Itae);
-        problem.scenario.fault = toml::from_str::<shared::contract::faults::FaultPlan>(
+        problem.scenario.fault = toml::from_str::<contract::faults::FaultPlan>(
             "[[fault]]\nat_s = 0.0\nkind = \"delay-torque\"\ndelay_s = 0.003\nduration_s = 2.0\n",
         )
         .unwrap()
@@ -659,7 +660,7 @@ mod tests {
             .map(|d| d.scenario)
             .collect();
         // One draw with a torque delay under which small T fails.
-        draws[2].add_faults(&[shared::contract::faults::Fault::DelayTorque {
+        draws[2].add_faults(&[contract::faults::Fault::DelayTorque {
             at_s: 0.0,
             delay_s: 0.003,
             duration_s: 2.0,

@@ -1,11 +1,11 @@
 //! The offline loop allocates nothing per period, fuzzy scheduling included: a run ten times
 //! longer makes exactly as many allocations (the setup's and the result's).
 
+use contract::{GainSet, Scenario, Status};
 use controller::fuzzy::{FuzzyConfig, It2FuzzyScheduler};
 use controller::LawKind;
-use shared::os::alloc_counter::{thread_allocations as allocations, CountingAllocator};
-use shared::{GainSet, Scenario, Status};
-use tuner::{simulate, GainSchedule, SimulationSetup};
+use ipc::os::alloc_counter::{thread_allocations as allocations, CountingAllocator};
+use tuner_core::{simulate, GainSchedule, SimulationSetup};
 
 #[global_allocator]
 static ALLOCATOR: CountingAllocator = CountingAllocator;

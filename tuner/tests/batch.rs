@@ -2,11 +2,11 @@
 //! outcome and fault records, on lanes that differ in scenario, plant, faults, law, gains and
 //! schedule, that end at different times and hand their lane to the next setup.
 
+use contract::faults::FaultPlan;
+use contract::{DisturbanceSpec, GainSet, Scenario, Status};
 use controller::fuzzy::{FuzzyConfig, It2FuzzyScheduler};
 use controller::LawKind;
-use shared::contract::faults::FaultPlan;
-use shared::{DisturbanceSpec, GainSet, Scenario, Status};
-use tuner::{
+use tuner_core::{
     simulate, simulate_batch, simulate_batch_while, simulate_while, Continue, GainSchedule,
     SimulationSetup,
 };
@@ -175,7 +175,7 @@ fn setups() -> Vec<SimulationSetup> {
 /// steering limit the slalom runs into.
 fn mismatched() -> Scenario {
     let mut s = scenario("slalom");
-    s.model = Some(shared::ModelParameters::of(&s.plant));
+    s.model = Some(contract::ModelParameters::of(&s.plant));
     s.plant.mass *= 1.2;
     s.plant.inertia_body *= 0.8;
     s.plant.wheelbase *= 1.1;
@@ -251,7 +251,7 @@ fn the_fail_safe_engages_in_a_batched_run() {
     plain
         .scenario
         .fault
-        .retain(|f| !matches!(f, shared::contract::faults::Fault::DropTorque { .. }));
+        .retain(|f| !matches!(f, contract::faults::Fault::DropTorque { .. }));
     let batch = simulate_batch(&[s.clone(), plain.clone()]);
     let (with_drop, without) = (batch[0].as_ref().unwrap(), batch[1].as_ref().unwrap());
     assert_eq!(bits(&batch[0]), bits(&simulate(&s)));

@@ -182,8 +182,8 @@ impl FuzzyConfigError {
     }
 }
 
-impl From<shared::contract::config::FieldError> for FuzzyConfigError {
-    fn from(err: shared::contract::config::FieldError) -> Self {
+impl From<contract::config::FieldError> for FuzzyConfigError {
+    fn from(err: contract::config::FieldError) -> Self {
         Self::invalid(err.field, err.reason)
     }
 }
@@ -201,7 +201,7 @@ impl FuzzyConfig {
     /// A bad number is named to the element (`inputs.e_v.N.sigma[1]`, `outputs.t2.M[0]`) with
     /// its value.
     pub fn validate(&self) -> Result<(), FuzzyConfigError> {
-        use shared::contract::config::{require_finite, require_positive};
+        use contract::config::{require_finite, require_positive};
         let inputs = [
             ("e_v", &self.inputs.e_v),
             ("e_psi_dot", &self.inputs.e_psi_dot),

@@ -20,8 +20,8 @@ mod server;
 use std::net::{SocketAddr, ToSocketAddrs};
 
 use clap::Args;
-use shared::contract::config::ConfigError;
-use shared::COMMAND_LINE;
+use contract::config::ConfigError;
+use contract::COMMAND_LINE;
 
 pub use feed::LiveFeed;
 pub use server::{LiveServer, BACKLOG};

@@ -18,11 +18,11 @@ use std::sync::Arc;
 use std::thread::{self, JoinHandle};
 use std::time::Duration;
 
+use contract::config::ConfigError;
+use contract::report::LiveCounts;
+use contract::COMMAND_LINE;
 use foxglove::websocket::{ChannelView, Client, ServerListener};
 use foxglove::{Context, PartialMetadata, RawChannel, Schema, WebSocketServerHandle};
-use shared::contract::config::ConfigError;
-use shared::contract::report::LiveCounts;
-use shared::COMMAND_LINE;
 
 use super::feed::{Intake, LiveFeed};
 use super::relay;
@@ -118,7 +118,7 @@ impl LiveServer {
             // Never SCHED_FIFO inherited from a `--rt` supervisor: a viewer must not preempt
             // the plant or the controller.
             .on_thread_start(|| {
-                let _ = shared::os::realtime::set_normal_scheduling();
+                let _ = ipc::os::realtime::set_normal_scheduling();
             })
             .enable_all()
             .build()
@@ -250,7 +250,7 @@ impl Drop for LiveServer {
 /// The pump thread: hands queued messages to their channels until the feed is closed and the
 /// queue empty.
 fn run_pump(intake: &Intake, channels: &[Arc<RawChannel>]) {
-    let _ = shared::os::realtime::set_normal_scheduling();
+    let _ = ipc::os::realtime::set_normal_scheduling();
     let counters = &intake.counters;
     loop {
         // Read before draining: everything offered before the close is then in the queue.

@@ -114,7 +114,7 @@ impl<E> JsonSchema for VariantName<E> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shared::contract::wire::EventKind;
+    use wire::EventKind;
 
     fn json<T: Serialize>(v: &T) -> String {
         serde_json::to_string(v).unwrap()

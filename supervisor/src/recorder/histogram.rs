@@ -119,7 +119,7 @@ impl TimingHistograms {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shared::contract::wire::{StateSample, TorqueSample};
+    use wire::{StateSample, TorqueSample};
 
     fn state(step: u64, lateness_ns: i64) -> Record {
         Record::State(StateSample {

@@ -237,7 +237,8 @@ mod tests {
         assert_gap_free, json, read_messages, state, temp_path, torque, violations,
     };
     use super::*;
-    use shared::contract::wire::{monotonic_ns, EventKind, EventSample, GainSample, RawEvent};
+    use ipc::os::clock::monotonic_ns;
+    use wire::{EventKind, EventSample, GainSample, RawEvent};
 
     /// A recording of every topic: `n` states and torques, three gain sets (one of an unknown
     /// source), two events (one of an unknown kind) and two timing records.
@@ -290,18 +291,13 @@ mod tests {
             };
             assert!(rec.push(Record::Timing(timing)));
         }
-        let fault = shared::contract::report::FaultRecord {
+        let fault = contract::report::FaultRecord {
             kind: "kill-controller".into(),
             at_s: 1.0,
             detected_after_ms: None,
             recovered_after_ms: None,
         };
-        let note = FaultNote::new(
-            0,
-            shared::contract::faults::FaultTransition::Injected,
-            &fault,
-            1.0,
-        );
+        let note = FaultNote::new(0, contract::faults::FaultTransition::Injected, &fault, 1.0);
         assert!(rec.push(Record::Fault(note)));
         rec.finish().unwrap()
     }

@@ -3,9 +3,10 @@
 
 use std::path::PathBuf;
 
+use ipc::os::clock::monotonic_ns;
 use mcap::McapError;
 use serde_json::Value;
-use shared::contract::wire::{monotonic_ns, StateSample, TorqueSample};
+use wire::{StateSample, TorqueSample};
 
 use super::TOPICS;
 

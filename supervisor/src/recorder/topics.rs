@@ -8,14 +8,12 @@
 
 use std::borrow::Cow;
 
+use contract::faults::FaultTransition;
+use contract::report::FaultRecord;
 use schemars::generate::SchemaSettings;
 use schemars::{JsonSchema, Schema};
 use serde::Serialize;
-use shared::contract::faults::FaultTransition;
-use shared::contract::report::FaultRecord;
-use shared::contract::wire::{
-    EventKind, EventSample, GainSample, GainSource, StateSample, TorqueSample,
-};
+use wire::{EventKind, EventSample, GainSample, GainSource, StateSample, TorqueSample};
 
 use super::fields::{FiniteOrNull, NullCount, VariantName};
 
@@ -620,7 +618,7 @@ mod tests {
     use super::super::testing::violations;
     use super::*;
     use serde_json::Value;
-    use shared::contract::wire::RawEvent;
+    use wire::RawEvent;
 
     fn samples() -> Vec<Record> {
         let state = StateSample {

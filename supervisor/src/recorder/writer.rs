@@ -11,10 +11,9 @@ use std::thread;
 use std::time::{Duration, Instant};
 
 use crossbeam::queue::ArrayQueue;
+use ipc::os::clock::monotonic_ns;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{McapError, WriteOptions};
-use nix::time::{clock_gettime, ClockId};
-use shared::contract::wire::monotonic_ns;
 
 use super::fields::NullCount;
 use super::histogram::{TimingHistograms, SNAPSHOT_INTERVAL};
@@ -326,16 +325,14 @@ impl Sink {
 /// Drops SCHED_FIFO/RR inherited from a real-time spawning thread: compression must never
 /// preempt the plant or the controller. Best effort; an error leaves the policy as it was.
 fn leave_realtime_scheduling() {
-    let _ = shared::os::realtime::set_normal_scheduling();
+    let _ = ipc::os::realtime::set_normal_scheduling();
 }
 
 /// `CLOCK_REALTIME − CLOCK_MONOTONIC` in ns, the realtime read bracketed by two monotonic reads
 /// so the offset is accurate to half the bracket (well under a microsecond).
 fn clock_offset_ns() -> i64 {
     let before = monotonic_ns();
-    // CLOCK_REALTIME always exists on Linux.
-    let realtime = clock_gettime(ClockId::CLOCK_REALTIME)
-        .map_or(0, |ts| ts.tv_sec() * 1_000_000_000 + ts.tv_nsec());
+    let realtime = ipc::os::clock::realtime_ns() as i64;
     let after = monotonic_ns();
     realtime - (before / 2 + after / 2) as i64
 }

@@ -7,18 +7,18 @@ use super::progress::Progress;
 use super::recording::Recording;
 use super::scheduling::GainScheduling;
 use crate::recorder::{Record, Recorder};
-use controller::{velocity_error, GainSchedule};
-use shared::contract::admission::Rejection;
-use shared::contract::faults::FaultMonitor;
-use shared::contract::gains::RefusedGainSet;
-use shared::contract::report::{
+use contract::faults::FaultMonitor;
+use contract::gains::RefusedGainSet;
+use contract::report::{
     LoopAllocations, LoopPageFaults, PageFaults, RealtimeGranted, Rejected, Timing,
 };
-use shared::contract::wire::{
+use contract::ResolvedRun;
+use controller::{velocity_error, GainSchedule};
+use std::time::Instant;
+use wire::admission::Rejection;
+use wire::{
     Event, EventSample, GainSample, LoopMemory, LoopReport, Role, StateSample, TorqueSample,
 };
-use shared::ResolvedRun;
-use std::time::Instant;
 
 /// When each side last showed a sign of life: the watch loop's hang detection.
 #[derive(Debug, Clone, Copy)]

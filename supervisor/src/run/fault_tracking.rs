@@ -4,10 +4,10 @@
 //! goes on /events.
 
 use crate::recorder::FaultNote;
-use shared::contract::faults::{Fault, FaultMonitor, FaultTransition};
-use shared::contract::report::FaultRecord;
-use shared::contract::wire::{Event, EventSample, StateSample};
+use contract::faults::{Fault, FaultMonitor, FaultTransition};
+use contract::report::FaultRecord;
 use std::time::Instant;
+use wire::{Event, EventSample, StateSample};
 
 /// A fault that acts on a process, as the supervisor injects or sees it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -243,7 +243,7 @@ fn fault_event(transition: FaultTransition, record: &FaultRecord, t_s: f64) -> E
 #[cfg(test)]
 mod tests {
     use super::*;
-    use shared::contract::wire::EventKind;
+    use wire::EventKind;
 
     fn tracker() -> FaultTracker {
         FaultTracker::new(FaultMonitor::new(&[], [1.0, 1.0]))

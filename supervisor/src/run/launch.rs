@@ -5,14 +5,15 @@ use crate::launch::{process_command, ChildProcess, ProcessCommand};
 use crate::live::{LiveFeed, LiveServer};
 use crate::recorder::{Recorder, RecorderOptions};
 use anyhow::Context;
-use controller::process::ControllerArgs;
+use contract::report::RealtimeGranted;
+use contract::ResolvedRun;
 use controller::GainSchedule;
-use plant::process::{Mode, PlantArgs};
-use shared::contract::controller_env::ControllerEnvironment;
-use shared::contract::report::RealtimeGranted;
-use shared::ipc::{self, Role, RunId, StackNode, SupervisorPorts};
-use shared::output::run_directory;
-use shared::ResolvedRun;
+use controller_process::ControllerConfig;
+use ipc::controller_env::ControllerEnvironment;
+use ipc::ProcessOptions;
+use ipc::{self, Role, RunId, StackNode, SupervisorPorts};
+use output::run_directory;
+use plant_process::{Mode, PlantConfig};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -79,7 +80,7 @@ pub fn launch(
         .map(|n| n.get() - 1)
         .unwrap_or(0);
     let granted = if args.rt {
-        shared::os::realtime::request_realtime(40, Some(0))
+        ipc::os::realtime::request_realtime(40, Some(0))
     } else {
         RealtimeGranted::default()
     };
@@ -99,24 +100,26 @@ pub fn launch(
 
     let scenario_arg = scenario_path.display().to_string();
     let cpu = args.rt.then_some(child_cpu);
-    let controller_args = ControllerArgs {
+    let process = |rt_priority| ProcessOptions {
+        rt: args.rt,
+        rt_priority,
+        cpu,
+        supervisor_pid: Some(std::process::id() as i32),
+    };
+    let controller_args = ControllerConfig {
         law: resolved.law,
         gains: resolved.gains.to_list(),
         await_scheduled_gains: matches!(schedule, GainSchedule::Fuzzy(_))
             && args.mode == Mode::Lockstep,
-        rt: args.rt,
-        cpu,
-        supervisor_pid: Some(std::process::id() as i32),
-        ..ControllerArgs::for_run(&run_id.to_string(), &scenario_arg)
+        process: process(ControllerConfig::DEFAULT_RT_PRIORITY),
+        ..ControllerConfig::for_run(&run_id.to_string(), &scenario_arg)
     };
-    let plant_args = PlantArgs {
+    let plant_args = PlantConfig {
         mode: args.mode,
         spin_us: args.spin_us,
         failsafe_after: args.failsafe_after,
-        rt: args.rt,
-        cpu,
-        supervisor_pid: Some(std::process::id() as i32),
-        ..PlantArgs::for_run(&run_id.to_string(), &scenario_arg)
+        process: process(PlantConfig::DEFAULT_RT_PRIORITY),
+        ..PlantConfig::for_run(&run_id.to_string(), &scenario_arg)
     };
     // Ours and a user's controller are told the run alike and started, watched and restarted
     // by the same code: only the program differs.
@@ -128,9 +131,9 @@ pub fn launch(
         law: resolved.law,
         gains: resolved.gains,
         await_scheduled_gains: controller_args.await_scheduled_gains,
-        rt: controller_args.rt,
-        rt_priority: controller_args.rt_priority,
-        cpu: controller_args.cpu,
+        rt: controller_args.process.rt,
+        rt_priority: controller_args.process.rt_priority,
+        cpu: controller_args.process.cpu,
     };
     let controller_command = match &foreign_controller {
         None => process_command("controller", controller_args.to_args())?,

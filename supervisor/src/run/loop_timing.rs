@@ -5,8 +5,8 @@
 
 use crate::recorder::TimingRecord;
 use crate::timing::{latency_ns, wake_lateness_ns, LatencyHistogram};
-use shared::contract::report::{LoopAllocations, LoopPageFaults, RealtimeGranted, Timing};
-use shared::contract::wire::{StateSample, TorqueSample};
+use contract::report::{LoopAllocations, LoopPageFaults, RealtimeGranted, Timing};
+use wire::{StateSample, TorqueSample};
 
 /// Samples missing from one publisher's stream, from the gaps in its `seq`.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]

@@ -25,10 +25,10 @@ pub mod watch;
 
 use anyhow::Context;
 use clap::Args;
+use contract::SchedulerKind;
 use controller::GainSchedule;
-use plant::process::Mode;
-use shared::output::{ControllerCommandArgs, RunArgs, SchedulerArgs};
-use shared::SchedulerKind;
+use flags::{ControllerCommandArgs, RunArgs, SchedulerArgs};
+use plant_process::Mode;
 use std::path::{Path, PathBuf};
 
 /// `--max-restarts` unless given.
@@ -42,7 +42,7 @@ pub struct SupervisorRunArgs {
     #[command(flatten)]
     pub scheduler: SchedulerArgs,
     /// realtime: simulated time follows the wall clock; lockstep: deterministic, equal to `tuner sim`.
-    #[arg(long, value_enum, default_value = "realtime")]
+    #[arg(long, default_value = "realtime", value_name = "realtime|lockstep")]
     pub mode: Mode,
     /// Output folder (default: runs/run-<scenario>-<time>).
     #[arg(long)]
@@ -118,7 +118,7 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
     let run_id = stack.run_id.clone();
     let exit_code = watch_and_report(args, &resolved, schedule, stack);
     // The stack (our node, and the children) is gone: nothing of the run may stay behind.
-    let left = shared::ipc::remove_run_leftovers(&run_id);
+    let left = ipc::remove_run_leftovers(&run_id);
     if !left.is_empty() {
         tracing::warn!("run {run_id} left {} files behind: {left:?}", left.len());
     }
@@ -127,7 +127,7 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
 
 fn watch_and_report(
     args: &SupervisorRunArgs,
-    resolved: &shared::ResolvedRun,
+    resolved: &contract::ResolvedRun,
     schedule: GainSchedule,
     mut stack: launch::Stack,
 ) -> anyhow::Result<i32> {

@@ -3,10 +3,10 @@
 //! offline loop does.
 
 use crate::recorder::{Record, Recorder};
+use contract::{GainSet, Metrics, MetricsAccumulator, Scenario, TraceRow};
 use controller::{lyapunov, ControlOutput};
-use shared::contract::wire::{StateSample, TorqueSample};
-use shared::{GainSet, Metrics, MetricsAccumulator, Scenario, TraceRow};
 use std::collections::{BTreeMap, HashMap};
+use wire::{StateSample, TorqueSample};
 
 pub struct Recording {
     recorder: Option<Recorder>,

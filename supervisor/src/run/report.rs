@@ -6,10 +6,10 @@ use super::shutdown::Counts;
 use super::watch::{WatchEnd, PLANT_SILENCE_LIMIT};
 use super::SupervisorRunArgs;
 use anyhow::Context;
-use shared::contract::report::PageFaults;
-use shared::output::plots::{write_latency_histogram, LatencySeries};
-use shared::output::{print_faults, print_summary, write_run, OutputOptions};
-use shared::{Outcome, Report, Status};
+use contract::report::PageFaults;
+use contract::{Outcome, Report, Status};
+use output::plots::{write_latency_histogram, LatencySeries};
+use output::{print_faults, print_summary, write_run, OutputOptions};
 use std::path::Path;
 
 pub fn write_report(
@@ -208,7 +208,7 @@ fn print_timing(report: &Report) {
             ("controller (gains)", &r.controller),
         ] {
             if counts.total() > 0 {
-                let by_reason: Vec<String> = shared::contract::admission::Rejection::ALL
+                let by_reason: Vec<String> = wire::admission::Rejection::ALL
                     .iter()
                     .filter(|reason| counts.get(**reason) > 0)
                     .map(|reason| format!("{} {}", reason.as_str(), counts.get(*reason)))

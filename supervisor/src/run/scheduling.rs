@@ -1,10 +1,10 @@
 //! Gain scheduling in the process graph: the fuzzy scheduler's set for the next cycle from each
 //! state (handed to the controller at once), and the record of every set the run used.
 
+use contract::report::GainSetUse;
+use contract::{GainSet, ResolvedRun};
 use controller::{velocity_error, GainSchedule};
-use shared::contract::report::GainSetUse;
-use shared::contract::wire::{GainSample, GainSource, StateSample};
-use shared::{GainSet, ResolvedRun};
+use wire::{GainSample, GainSource, StateSample};
 
 #[derive(Debug)]
 pub struct GainScheduling {

@@ -7,8 +7,8 @@ use super::collector::Collector;
 use super::launch::Stack;
 use super::watch::{drain, WatchEnd};
 use anyhow::Context;
+use contract::report::{LiveCounts, SampleCounts};
 use nix::sys::signal::Signal;
-use shared::contract::report::{LiveCounts, SampleCounts};
 use std::time::{Duration, Instant};
 
 /// How long the children get to stop by themselves.

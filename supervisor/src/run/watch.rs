@@ -7,13 +7,13 @@ use super::launch::{Children, Stack};
 use super::SupervisorRunArgs;
 use crate::launch::ChildProcess;
 use crate::recorder::Record;
+use contract::faults::Fault;
+use contract::ResolvedRun;
 use controller::GainSchedule;
+use ipc::{self, CallbackProgression, PublisherRule, SupervisorPorts, Turn};
 use nix::sys::signal::Signal;
-use shared::contract::faults::Fault;
-use shared::contract::wire::{Event, EventSample};
-use shared::ipc::{self, CallbackProgression, PublisherRule, SupervisorPorts, Turn};
-use shared::ResolvedRun;
 use std::time::{Duration, Instant};
+use wire::{Event, EventSample};
 
 /// How long the plant may stay silent before the supervisor calls it hung: well above the
 /// host's stalls (80-175 ms).

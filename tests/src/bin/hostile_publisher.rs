@@ -7,9 +7,9 @@
 //! answer it: a plant that took the newest answer would brake (fail-safe) every cycle.
 
 use clap::{Parser, ValueEnum};
-use shared::contract::wire::{GainSample, GainSource, StateSample, TorqueSample};
-use shared::ipc::{self, Inlet, Outlet, Role, RunId, Topic};
+use ipc::{self, Inlet, Outlet, Role, RunId, Topic};
 use std::time::{Duration, Instant};
+use wire::{GainSample, GainSource, StateSample, TorqueSample};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Kind {

@@ -1,9 +1,9 @@
 //! Helpers for the end-to-end tests: the real binaries and their processes. The run folders
-//! are read with `shared::output::run_folder`, the readers `supervisor soak` checks runs with; the
+//! are read with `output::run_folder`, the readers `supervisor soak` checks runs with; the
 //! wrappers here only turn their errors into panics.
 #![allow(dead_code)]
 
-pub use shared::output::run_folder::{self, RunFolderError, SeqStream, Trace};
+pub use output::run_folder::{self, RunFolderError, SeqStream, Trace};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -201,7 +201,7 @@ pub fn trace(dir: &Path) -> Trace {
 }
 
 /// A run folder's scenario.toml.
-pub fn scenario(dir: &Path) -> shared::Scenario {
+pub fn scenario(dir: &Path) -> contract::Scenario {
     or_panic(run_folder::scenario(dir))
 }
 

@@ -1,9 +1,9 @@
 //! The batch of different runs that `closed_loop`'s `slalom_10s_sc_batch` and
 //! `examples/slalom_once.rs --batch` simulate.
 
+use contract::{DisturbanceSpec, GainSet, Scenario};
 use controller::LawKind;
-use shared::{DisturbanceSpec, GainSet, Scenario};
-use tuner::SimulationSetup;
+use tuner_core::SimulationSetup;
 
 /// `n` setups that differ in everything a sweep draws: ±20 % on m, Iθ, Iw, d, a, the initial
 /// state and the gains; with `disturbed`, the paper's disturbance (eq. 43) at its own gain.
@@ -23,7 +23,7 @@ pub fn batch_setups(n: usize, disturbed: bool) -> Vec<SimulationSetup> {
             if disturbed {
                 scenario.disturbance = vec![DisturbanceSpec::Paper {
                     gain: [u(5), 0.5 * u(6)],
-                    omega: shared::contract::scenario::PAPER_OMEGA,
+                    omega: contract::scenario::PAPER_OMEGA,
                 }];
             }
             scenario.initial.v = [0.1 * u(7), 0.0];

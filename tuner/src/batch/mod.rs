@@ -23,13 +23,15 @@
 //!
 //! Single-threaded: a caller with many setups parallelises over chunks of them.
 
+pub mod metrics_lanes;
 mod plain;
 
 use crate::simulation::{ClosedLoop, Continue, SimulationRun, SimulationSetup};
+use contract::FieldError;
 use controller::ReferenceMemo;
+use metrics_lanes::MetricsSoFar;
 use plant::lanes::{integrate_zoh_lanes, Integrated, LaneConstants, LanePeriod, LaneStates, LANES};
 use plant::ModelConstants;
-use shared::{FieldError, MetricsSoFar};
 
 /// A batched run's metrics so far, as `after_cycle` sees them.
 pub type BatchMetrics<'a> = MetricsSoFar<'a, LANES>;

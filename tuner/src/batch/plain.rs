@@ -16,12 +16,15 @@
 // compiler vectorises.
 #![allow(clippy::needless_range_loop)]
 
+use super::metrics_lanes::{MetricsLanes, MetricsSoFar};
 use super::BatchMetrics;
 use super::Results;
 use crate::simulation::{
     completed, non_finite_law, stopped_by_caller, Continue, GainUpdates, SimulationRun,
     SimulationSetup,
 };
+use contract::faults::{Fault, FaultMonitor};
+use contract::{MetricsAccumulator, Outcome, Reference};
 use controller::lanes::{LawLanes, SynergeticLanes};
 use controller::{reference_at, GainSchedule, LawKind, ReferenceAt};
 use multiversion::multiversion;
@@ -29,8 +32,6 @@ use plant::lanes::{
     integrate_zoh_lanes, Integrated, LaneConstants, LaneLimits, LanePeriod, LaneStates, LANES,
 };
 use plant::{check_step, ModelConstants, PhysicsFaults, RobotParameters};
-use shared::contract::faults::{Fault, FaultMonitor};
-use shared::{MetricsAccumulator, MetricsLanes, MetricsSoFar, Outcome, Reference};
 
 /// V_d and V̇_d by reference and step, each computed once a batch: the lanes of one reference
 /// need the same values, but not at the same moment once runs of different lengths (a GWO

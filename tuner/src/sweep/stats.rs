@@ -7,8 +7,8 @@
 //! nearest-rank (the ⌈p·n⌉-th smallest), so a merged sweep gives the same numbers as one run.
 
 use crate::simulation::SimulationRun;
+use contract::{Criterion, Status};
 use serde::{Deserialize, Serialize};
-use shared::{Criterion, Status};
 
 /// One measure of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]

@@ -6,14 +6,14 @@
 //! takes its random numbers from its own stretch of the draw's stream: the same draw comes out
 //! whatever the thread count, the shard or the other quantities of the spec.
 
+use contract::config::parse_toml;
+use contract::faults::{Fault, MAX_TORQUE_DELAY_S};
+use contract::{ConfigError, DisturbanceSpec, FieldError, ModelParameters, Scenario};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::de::{self, Deserializer, MapAccess, Visitor};
 use serde::{Deserialize, Serialize, Serializer};
-use shared::contract::config::parse_toml;
-use shared::contract::faults::{Fault, MAX_TORQUE_DELAY_S};
-use shared::{ConfigError, DisturbanceSpec, FieldError, ModelParameters, Scenario};
 use std::collections::BTreeMap;
 use std::fmt;
 use std::path::Path;
