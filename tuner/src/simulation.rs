@@ -264,6 +264,38 @@ pub(crate) fn non_finite_law(t_s: f64) -> Outcome {
     }
 }
 
+/// Builds the report of an offline run.
+pub fn offline_report(
+    resolved: &ResolvedRun,
+    outcome: Outcome,
+    metrics: Metrics,
+    cycles: u64,
+) -> Report {
+    Report {
+        scenario: resolved.scenario.name.clone(),
+        law: resolved.law.name().to_string(),
+        scheduler: "fixed".to_string(),
+        mode: "offline".to_string(),
+        dt_s: resolved.scenario.dt_s,
+        duration_s: resolved.scenario.duration_s,
+        cycles,
+        initial_gains: resolved.gains,
+        outcome,
+        metrics,
+        timing: None,
+        samples: None,
+        live: None,
+        rejected: None,
+        faults: Vec::new(),
+        gain_sets: vec![contract::report::GainSetUse {
+            id: 0,
+            from_s: 0.0,
+            gains: resolved.gains,
+            source: resolved.gain_source.clone(),
+        }],
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -502,37 +534,5 @@ mod tests {
         .unwrap();
         assert_eq!(run.outcome.status, Status::Completed);
         assert!(run.metrics.v.mean_abs_error < 0.1, "{:?}", run.metrics.v);
-    }
-}
-
-/// Builds the report of an offline run.
-pub fn offline_report(
-    resolved: &ResolvedRun,
-    outcome: Outcome,
-    metrics: Metrics,
-    cycles: u64,
-) -> Report {
-    Report {
-        scenario: resolved.scenario.name.clone(),
-        law: resolved.law.name().to_string(),
-        scheduler: "fixed".to_string(),
-        mode: "offline".to_string(),
-        dt_s: resolved.scenario.dt_s,
-        duration_s: resolved.scenario.duration_s,
-        cycles,
-        initial_gains: resolved.gains,
-        outcome,
-        metrics,
-        timing: None,
-        samples: None,
-        live: None,
-        rejected: None,
-        faults: Vec::new(),
-        gain_sets: vec![contract::report::GainSetUse {
-            id: 0,
-            from_s: 0.0,
-            gains: resolved.gains,
-            source: resolved.gain_source.clone(),
-        }],
     }
 }
