@@ -5,52 +5,59 @@
 //! GWO tunes on the nominal variant only, as the paper tunes offline on the model; the
 //! disturbed variant then shows how each gain set copes with what it was not tuned for.
 
-use crate::commands::{gwo_source, iteration_bar, OptimiserArgs, RobustArgs};
+use crate::contenders::{contenders, Contender, ContenderKind};
+use crate::gwo::GwoConfig;
+use crate::number_format::fmt_num;
+use crate::progress::iteration_bar;
+use crate::robust::RobustTuning;
 use crate::simulation::{simulate, SimulationRun, SimulationSetup};
-use crate::sweep::stats::{Measure, Risk};
-use crate::sweep::SweepFile;
-use crate::table::PAPER_TABLE_3;
+use crate::sweep::stats::Measure;
+use crate::sweep::{SourceSummary, SweepFile};
 use crate::tuning::{tune, TuningProblem};
+use crate::tuning_files::{gwo_source, write_gain_file};
 use anyhow::Context;
-use clap::Args;
-use contract::inputs::{resolve_scenario, COMMAND_LINE};
 use contract::metrics::ChannelMetrics;
-use contract::{ConfigError, Criterion, DisturbanceSpec, GainSet, Scenario, Status};
+use contract::{Criterion, DisturbanceSpec, GainSet, Scenario, Status};
 use controller::fuzzy::It2FuzzyScheduler;
-use controller::schedule::{fuzzy_scheduler_for_law, GainSchedule};
+use controller::schedule::GainSchedule;
 use controller::LawKind;
 use output::{optional_seconds, run_directory};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-#[derive(Debug, Args)]
-pub struct CompareArgs {
-    /// The nominal scenario (name or TOML file); the disturbed variant adds the paper's
-    /// d = [sin πt, cos πt] (eq. 43) to it.
-    #[arg(long, default_value = "slalom")]
-    pub scenario: String,
-    /// sc or sc-discrete.
-    #[arg(long, default_value = "sc")]
+/// `tuner compare`, resolved.
+#[derive(Debug, Clone)]
+pub struct CompareRequest {
+    /// The nominal scenario; the disturbed variant is derived from it.
+    pub nominal: Scenario,
+    /// `sc` or `sc-discrete`.
     pub law: LawKind,
-    #[command(flatten)]
-    pub optimiser: OptimiserArgs,
-    /// Fuzzy configuration (TOML) of the fuzzy column; the defaults of DESIGN.md §4 without it.
-    #[arg(long, value_name = "FILE")]
-    pub fuzzy_config: Option<PathBuf>,
-    /// Output folder (default: runs/compare-<scenario>-<time>).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Do not write the overlay plots.
-    #[arg(long)]
-    pub no_plots: bool,
-    /// With --robust N: also tune a robust GWO set per criterion on N draws, and rank every
-    /// column on a held-out sweep of other draws.
-    #[command(flatten)]
-    pub robust: RobustArgs,
-    /// Draws of the held-out sweep (draws N to N + this − 1 of the same seed, so none of
-    /// them was seen in tuning).
-    #[arg(long, default_value_t = 200, requires = "robust")]
+    pub config: GwoConfig,
+    /// What every GWO column tunes, validated: each column sets its own criterion.
+    pub problem: TuningProblem,
+    /// The fuzzy column's scheduler, checked against the law and the scenario's period.
+    pub scheduler: It2FuzzyScheduler,
+    /// Also a robust GWO set per criterion, and every column ranked on held-out draws.
+    pub robust: Option<RobustTuning>,
+    /// Draws of the held-out sweep.
     pub held_out: u64,
+    /// Output folder (default: runs/compare-<scenario>-<time>).
+    pub out: Option<PathBuf>,
+    /// Whether the overlay plots (and the held-out box plots) are written.
+    pub plots: bool,
+    pub as_given: AsGiven,
+}
+
+/// What compare.md's header quotes as it was given, so that its command reruns the comparison.
+#[derive(Debug, Clone, Default)]
+pub struct AsGiven {
+    /// A scenario name or file.
+    pub scenario: String,
+    /// `lo,hi` of k1 and k2.
+    pub k_bounds: String,
+    /// `lo,hi` of T1 and T2.
+    pub t_bounds: String,
+    pub fuzzy_config: Option<PathBuf>,
 }
 
 /// The scenario with the paper's disturbance (eq. 43) added, named `<name>-disturbed`. For
@@ -64,51 +71,6 @@ pub fn disturbed_variant(nominal: &Scenario) -> Scenario {
         nominal.name
     );
     s
-}
-
-/// How a column's gains are chosen.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ContenderKind {
-    /// A column of the paper's Tab. 3.
-    Manual,
-    /// Tuned here by GWO on the nominal scenario, or with `robust` on the risk over that many
-    /// sampled models.
-    Gwo {
-        criterion: Criterion,
-        fitness: f64,
-        evaluations: usize,
-        convergence: Vec<f64>,
-        robust: Option<(usize, Risk)>,
-    },
-    /// The IT2 fuzzy scheduler.
-    Fuzzy,
-}
-
-impl ContenderKind {
-    /// The kind of a column tuned by GWO: exact-model, or with `robust` over sampled models.
-    pub fn gwo(
-        criterion: Criterion,
-        result: crate::tuning::TuningResult,
-        robust: Option<(usize, Risk)>,
-    ) -> Self {
-        ContenderKind::Gwo {
-            criterion,
-            fitness: result.evaluation.fitness,
-            evaluations: result.evaluations,
-            convergence: result.convergence,
-            robust,
-        }
-    }
-}
-
-/// One column of the comparison.
-#[derive(Debug, Clone)]
-pub struct Contender {
-    pub label: String,
-    pub kind: ContenderKind,
-    /// Fixed gains, or for the fuzzy column `None` (its initial set depends on the scenario).
-    pub gains: Option<GainSet>,
-    pub schedule: GainSchedule,
 }
 
 /// All columns run on one variant of the scenario.
@@ -125,40 +87,6 @@ pub struct Comparison {
     pub law: LawKind,
     pub contenders: Vec<Contender>,
     pub variants: Vec<VariantRuns>,
-}
-
-/// The manual columns of Tab. 3 and one GWO column per criterion (tuned by `tune_one`), then
-/// the fuzzy column.
-pub fn contenders(
-    scheduler: It2FuzzyScheduler,
-    mut tune_one: impl FnMut(Criterion) -> anyhow::Result<(GainSet, ContenderKind)>,
-) -> anyhow::Result<Vec<Contender>> {
-    let mut out: Vec<Contender> = PAPER_TABLE_3
-        .iter()
-        .filter(|c| c.label.starts_with("manual"))
-        .map(|c| Contender {
-            label: c.label.to_string(),
-            kind: ContenderKind::Manual,
-            gains: Some(c.gains),
-            schedule: GainSchedule::Fixed,
-        })
-        .collect();
-    for criterion in Criterion::ALL {
-        let (gains, kind) = tune_one(criterion)?;
-        out.push(Contender {
-            label: format!("GWO {}", criterion.name().to_uppercase()),
-            kind,
-            gains: Some(gains),
-            schedule: GainSchedule::Fixed,
-        });
-    }
-    out.push(Contender {
-        label: "fuzzy".to_string(),
-        kind: ContenderKind::Fuzzy,
-        gains: None,
-        schedule: GainSchedule::Fuzzy(Box::new(scheduler)),
-    });
-    Ok(out)
 }
 
 /// Runs every contender on `nominal` and on its disturbed variant, with traces.
@@ -194,22 +122,6 @@ pub fn run_variants(
             })
         })
         .collect()
-}
-
-/// A number in 4 significant digits, fixed-point where that stays short.
-pub fn fmt_num(x: f64) -> String {
-    if x == 0.0 {
-        return "0".into();
-    }
-    if !x.is_finite() {
-        return x.to_string();
-    }
-    let magnitude = x.abs().log10().floor() as i32;
-    if (-3..5).contains(&magnitude) {
-        format!("{:.*}", (3 - magnitude).max(0) as usize, x)
-    } else {
-        format!("{x:.3e}")
-    }
 }
 
 /// One metric row: label and the value of each run.
@@ -496,60 +408,40 @@ impl Comparison {
     }
 }
 
-pub fn run(args: &CompareArgs) -> anyhow::Result<i32> {
-    let nominal = resolve_scenario(&args.scenario, None)?;
-    if !matches!(args.law, LawKind::Sc | LawKind::ScDiscrete) {
-        return Err(ConfigError::new(
-            COMMAND_LINE,
-            "--law",
-            format!(
-                "is `{}`; compare runs the synergetic laws sc and sc-discrete",
-                args.law
-            ),
-        )
-        .into());
-    }
-    let config = args.optimiser.config()?;
-    // Validate every criterion's problem before the first simulation.
-    let problems: Vec<TuningProblem> = Criterion::ALL
-        .into_iter()
-        .map(|c| args.optimiser.problem(nominal.clone(), args.law, c))
-        .collect::<Result<_, _>>()?;
-    let scheduler = fuzzy_scheduler_for_law(args.fuzzy_config.as_deref(), args.law, nominal.dt_s)?;
-    let dir = run_directory(args.out.as_deref(), &format!("compare-{}", nominal.name))?;
+/// Runs `tuner compare`: tunes, runs every column on both variants, writes compare.md,
+/// compare.json, the gain files and the plots, and prints the markdown.
+pub fn run(request: &CompareRequest) -> anyhow::Result<i32> {
+    let nominal = &request.nominal;
+    let law = request.law;
+    let config = request.config;
+    let robust = match &request.robust {
+        Some(r) => Some((r, r.criterion(nominal)?, r.record(nominal)?)),
+        None => None,
+    };
+    let problem_for = |criterion: Criterion| TuningProblem {
+        criterion,
+        ..request.problem.clone()
+    };
+    let dir = run_directory(request.out.as_deref(), &format!("compare-{}", nominal.name))?;
 
     let started = std::time::Instant::now();
-    let contenders = contenders(scheduler, |criterion| {
-        let problem = &problems[Criterion::ALL
-            .iter()
-            .position(|c| *c == criterion)
-            .expect("every criterion has a problem")];
+    let contenders = contenders(request.scheduler.clone(), |criterion| {
+        let problem = problem_for(criterion);
         let bar = iteration_bar(config.iterations, gwo_source(criterion));
-        let result = tune(problem, config, |_, best| {
+        let result = tune(&problem, config, |_, best| {
             bar.set_message(format!("{best:.6e}"));
             bar.inc(1);
         })?;
         bar.finish_and_clear();
-        let g = result.gains;
-        let file = contract::GainFile {
-            k1: g.k1,
-            k2: g.k2,
-            t1: g.t1,
-            t2: g.t2,
-            source: Some(gwo_source(criterion)),
-            robust: None,
-        };
         let path = dir.join(format!("{}.toml", gwo_source(criterion)));
-        std::fs::write(&path, file.to_toml())
-            .with_context(|| format!("cannot write {}", path.display()))?;
+        write_gain_file(&path, result.gains, gwo_source(criterion), None)?;
         Ok((result.gains, ContenderKind::gwo(criterion, result, None)))
     })?;
     let mut contenders = contenders;
-    let robust = args.robust.criterion(&nominal, config.seed)?;
-    if let Some((criterion, record)) = &robust {
+    if let Some((_, criterion, record)) = &robust {
         let fuzzy_at = contenders.len() - 1;
-        for (i, problem) in problems.iter().enumerate() {
-            let mut problem = problem.clone();
+        for (i, c) in Criterion::ALL.into_iter().enumerate() {
+            let mut problem = problem_for(c);
             problem.robust = Some(criterion.clone());
             let label = format!("robust GWO {}", problem.criterion.name().to_uppercase());
             let bar = iteration_bar(config.iterations, label.clone());
@@ -560,17 +452,8 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<i32> {
             bar.finish_and_clear();
             let g = result.gains;
             let source = format!("{}-robust", gwo_source(problem.criterion));
-            let file = contract::GainFile {
-                k1: g.k1,
-                k2: g.k2,
-                t1: g.t1,
-                t2: g.t2,
-                source: Some(source.clone()),
-                robust: Some(record.clone()),
-            };
             let path = dir.join(format!("{source}.toml"));
-            std::fs::write(&path, file.to_toml())
-                .with_context(|| format!("cannot write {}", path.display()))?;
+            write_gain_file(&path, g, source, Some(record.clone()))?;
             contenders.insert(
                 fuzzy_at + i,
                 Contender {
@@ -587,13 +470,15 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<i32> {
         }
     }
     let tuning_s = started.elapsed().as_secs_f64();
-    let variants = run_variants(&nominal, args.law, &contenders)?;
+    let variants = run_variants(nominal, law, &contenders)?;
     let comparison = Comparison {
-        law: args.law,
+        law,
         contenders,
         variants,
     };
 
+    let given = &request.as_given;
+    let effort_weight = request.problem.effort_weight;
     let header = format!(
         "# Comparison on {}: Tab. 3's manual sets, GWO ({} wolves × {} iterations, seed {}, \
          k ∈ [{}], T ∈ [{}] s, effort weight {}) tuned on {} per criterion, and the IT2 fuzzy \
@@ -603,29 +488,30 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<i32> {
         config.wolves,
         config.iterations,
         config.seed,
-        args.optimiser.k_bounds,
-        args.optimiser.t_bounds,
-        args.optimiser.effort_weight,
+        given.k_bounds,
+        given.t_bounds,
+        effort_weight,
         nominal.name,
-        args.scenario,
-        args.law,
+        given.scenario,
+        law,
         config.seed,
         config.wolves,
         config.iterations,
-        args.optimiser.k_bounds,
-        args.optimiser.t_bounds,
-        args.optimiser.effort_weight,
-        args.fuzzy_config
+        given.k_bounds,
+        given.t_bounds,
+        effort_weight,
+        given
+            .fuzzy_config
             .as_ref()
             .map(|p| format!(" --fuzzy-config {}", p.display()))
             .unwrap_or_default(),
     );
     let mut markdown = comparison.markdown(&header);
     let mut json = comparison.to_json();
-    if robust.is_some() {
-        let held_out = held_out_sweep(args, &nominal, config.seed, &comparison.contenders)?;
+    if let Some((robust, _, _)) = robust {
+        let held_out = held_out_sweep(request, robust, &comparison.contenders)?;
         let folder = dir.join("held-out");
-        crate::sweep::write_outputs(&held_out, &folder, !args.no_plots)?;
+        crate::sweep::write_outputs(&held_out, &folder, request.plots)?;
         markdown.push_str(&held_out_markdown(&held_out));
         json["held_out"] = serde_json::json!({
             "folder": folder.display().to_string(),
@@ -645,7 +531,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<i32> {
     let json = serde_json::to_string_pretty(&json)?;
     std::fs::write(&json_path, json + "\n")
         .with_context(|| format!("cannot write {}", json_path.display()))?;
-    if !args.no_plots {
+    if request.plots {
         for variant in &comparison.variants {
             let runs: Vec<(String, &[contract::TraceRow])> = comparison
                 .contenders
@@ -653,7 +539,7 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<i32> {
                 .zip(&variant.runs)
                 .map(|(c, r)| (c.label.clone(), r.trace.as_slice()))
                 .collect();
-            crate::plots::write_overlay_plots(&dir, &runs, &format!("{}_", variant.scenario.name))
+            output::plots::write_overlay_plots(&dir, &runs, &format!("{}_", variant.scenario.name))
                 .with_context(|| format!("cannot write plots into {}", dir.display()))?;
         }
     }
@@ -668,28 +554,27 @@ pub fn run(args: &CompareArgs) -> anyhow::Result<i32> {
 
 /// Every column on the draws after those the robust sets were tuned on.
 fn held_out_sweep(
-    args: &CompareArgs,
-    nominal: &Scenario,
-    optimiser_seed: u64,
+    request: &CompareRequest,
+    robust: &RobustTuning,
     contenders: &[Contender],
 ) -> anyhow::Result<SweepFile> {
-    let r = &args.robust;
-    let tuned_on = r.robust.unwrap_or(0);
-    let spec = crate::sweep::resolve_uncertainty(r.uncertainty.as_deref(), r.delay_ms, nominal)?;
-    let seed = r.draw_seed.unwrap_or(optimiser_seed);
-    let draws = spec
-        .draws(nominal, seed, tuned_on..tuned_on + args.held_out)
-        .map_err(|e| e.in_file(COMMAND_LINE))?;
+    let nominal = &request.nominal;
+    let draws = robust.held_out(nominal, request.held_out)?;
     let bar = indicatif::ProgressBar::new((draws.len() * contenders.len()) as u64);
-    let results =
-        crate::sweep::run_draws(&draws, contenders, args.law, args.optimiser.threads, &bar)?;
+    let results = crate::sweep::run_draws(
+        &draws,
+        contenders,
+        request.law,
+        request.config.threads,
+        &bar,
+    )?;
     bar.finish_and_clear();
     crate::sweep::sweep_file(
         nominal,
-        args.law,
-        seed,
-        tuned_on + args.held_out,
-        spec,
+        request.law,
+        robust.seed,
+        robust.draws + request.held_out,
+        robust.uncertainty.clone(),
         Measure::Iae,
         contenders,
         draws,
@@ -704,8 +589,8 @@ fn held_out_ranking(sweep: &SweepFile) -> Vec<(Criterion, Vec<String>)> {
         .into_iter()
         .map(|criterion| {
             let m = Measure::from(criterion);
-            let mut order: Vec<&crate::sweep::SourceSummary> = sweep.summary.iter().collect();
-            let key = |s: &crate::sweep::SourceSummary| {
+            let mut order: Vec<&SourceSummary> = sweep.summary.iter().collect();
+            let key = |s: &SourceSummary| {
                 let st = &s.measures[m.name()];
                 (
                     st.p90.unwrap_or(f64::INFINITY),
@@ -762,16 +647,5 @@ mod tests {
             (derived.duration_s, derived.dt_s),
             (shipped.duration_s, shipped.dt_s)
         );
-    }
-
-    #[test]
-    fn numbers_keep_four_significant_digits() {
-        assert_eq!(fmt_num(0.0), "0");
-        assert_eq!(fmt_num(0.012345), "0.01235");
-        assert_eq!(fmt_num(1.5), "1.500");
-        assert_eq!(fmt_num(455.0), "455.0");
-        assert_eq!(fmt_num(12345.0), "12345");
-        assert_eq!(fmt_num(2.5e-5), "2.500e-5");
-        assert_eq!(fmt_num(3.2e7), "3.200e7");
     }
 }

@@ -8,8 +8,12 @@
 //! replay exactly as they happened, and an unchanged controller gives the recorded torques bit
 //! for bit.
 
+use anyhow::Context;
 use contract::config::FieldError;
-use contract::{GainSet, LawKind, Scenario};
+use contract::inputs::COMMAND_LINE;
+use contract::{
+    ConfigError, GainSet, LawKind, ResolvedRun, Scenario, SchedulerChoice, SchedulerKind,
+};
 use controller::{Controller, GainSchedule};
 use output::run_folder::{Mcap, RunFolderError, MCAP_FILE};
 use plant::RobotState;
@@ -414,50 +418,47 @@ impl ReplayReport {
     }
 }
 
-/// `tuner replay RUN_DIR|FILE.mcap`.
-#[derive(Debug, clap::Args)]
-pub struct ReplayArgs {
+/// `tuner replay`, resolved: the recording to read and what replaces its controller.
+#[derive(Debug, Clone)]
+pub struct ReplayRequest {
     /// A run folder of `supervisor run` (its run.mcap), or an MCAP file.
     pub run: PathBuf,
-    /// Replace the recorded law (sc, sc-discrete, pi, smc); the recorded gains stay unless
-    /// --gains, --gains-file or --fuzzy replace them too.
-    #[arg(long)]
+    /// Replaces the recorded law; the recorded gains stay unless `gains` or a fuzzy scheduler
+    /// replace them too.
     pub law: Option<LawKind>,
-    /// Replace the recorded gains with one set k1,k2,t1,t2 for every cycle.
-    #[arg(long, conflicts_with = "gains_file")]
-    pub gains: Option<String>,
-    /// Replace the recorded gains with a gain file's set (TOML with k1, k2, t1, t2).
-    #[arg(long)]
-    pub gains_file: Option<PathBuf>,
-    #[command(flatten)]
-    pub scheduler: flags::run::SchedulerArgs,
-    /// The largest |Δτ| (N·m) that still counts as the same torque; 0 asks for bit for bit.
-    #[arg(long, default_value_t = 0.0)]
+    /// Replaces the recorded gains for every cycle (and is a fuzzy run's initial set).
+    pub gains: Option<ReplacementGains>,
+    pub scheduler: SchedulerChoice,
+    /// The largest |Δτ| (N·m) that still counts as the same torque, finite and ≥ 0; 0 asks for
+    /// bit for bit.
     pub tolerance: f64,
-    /// Write replay.json and replay.png (recorded against replayed torques) into this folder.
-    #[arg(long)]
+    /// Where replay.json and replay.png go.
     pub out: Option<PathBuf>,
     /// Print replay.json's object instead of the summary.
-    #[arg(long)]
     pub json: bool,
 }
 
-impl ReplayArgs {
-    /// The controller the flags ask for, checked against the recording's period.
+/// A gain set given in place of the recorded ones, checked for the limits every law shares; the
+/// law's own are checked once the recording says which law and period apply.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplacementGains {
+    pub gains: GainSet,
+    /// What a refusal names: the gain file, or the command line.
+    pub file: String,
+}
+
+impl ReplayRequest {
+    /// The controller the request asks for, checked against the recording's period.
     fn controller(
         &self,
         recording: &Recording,
-    ) -> Result<(ReplayedController, ReplaySource), contract::ConfigError> {
-        use contract::inputs::COMMAND_LINE;
+    ) -> Result<(ReplayedController, ReplaySource), ConfigError> {
         let law = self.law.unwrap_or(recording.law);
-        let given =
-            flags::run::gains_from_flags(self.gains.as_deref(), self.gains_file.as_deref())?;
         let dt = recording.scenario.dt_s;
-        if let Some((gains, _, file)) = &given {
-            contract::validate_gains(law, gains, dt)
-                .map_err(|e| FieldError::from(e).in_file(file.clone()))?;
+        if let Some(given) = &self.gains {
+            contract::validate_gains(law, &given.gains, dt)
+                .map_err(|e| FieldError::from(e).in_file(given.file.clone()))?;
         }
-        let choice = self.scheduler.choice(contract::SchedulerKind::Fixed)?;
         let run = self.run.display().to_string();
         let source = |gains: String| ReplaySource {
             run: run.clone(),
@@ -465,15 +466,18 @@ impl ReplayArgs {
             gains,
             replaced: true,
         };
-        if choice.kind == contract::SchedulerKind::Fuzzy {
-            let mut resolved = contract::ResolvedRun {
+        if self.scheduler.kind == SchedulerKind::Fuzzy {
+            let mut resolved = ResolvedRun {
                 scenario: recording.scenario.clone(),
                 law,
-                gains: given.as_ref().map_or(recording.initial_gains, |g| g.0),
+                gains: self
+                    .gains
+                    .as_ref()
+                    .map_or(recording.initial_gains, |g| g.gains),
                 gain_source: COMMAND_LINE.to_string(),
-                gains_given: given.is_some(),
+                gains_given: self.gains.is_some(),
             };
-            let schedule = GainSchedule::resolve(&choice, &mut resolved)?;
+            let schedule = GainSchedule::resolve(&self.scheduler, &mut resolved)?;
             let initial = resolved.gains;
             return Ok((
                 ReplayedController::Scheduled {
@@ -484,10 +488,13 @@ impl ReplayArgs {
                 source(format!("fuzzy scheduler from {}", initial.to_list())),
             ));
         }
-        Ok(match (given, self.law) {
-            (Some((gains, _, _)), _) => (
-                ReplayedController::Fixed { law, gains },
-                source(gains.to_list()),
+        Ok(match (&self.gains, self.law) {
+            (Some(given), _) => (
+                ReplayedController::Fixed {
+                    law,
+                    gains: given.gains,
+                },
+                source(given.gains.to_list()),
             ),
             (None, Some(law)) => (ReplayedController::Law(law), source("recorded".into())),
             (None, None) => (
@@ -502,26 +509,15 @@ impl ReplayArgs {
 }
 
 /// Runs `tuner replay`: 0 within the tolerance, 1 outside it, 2 for bad input.
-pub fn run(args: &ReplayArgs) -> anyhow::Result<i32> {
-    if !(args.tolerance.is_finite() && args.tolerance >= 0.0) {
-        return Err(contract::ConfigError::new(
-            contract::COMMAND_LINE,
-            "--tolerance",
-            format!(
-                "is {}; it must be a finite number of N·m >= 0",
-                args.tolerance
-            ),
-        )
-        .into());
-    }
-    let recording = match Recording::read(&args.run) {
+pub fn run(request: &ReplayRequest) -> anyhow::Result<i32> {
+    let recording = match Recording::read(&request.run) {
         Ok(recording) => recording,
         Err(e) => {
             eprintln!("tuner replay: error: {e}");
             return Ok(2);
         }
     };
-    let (which, source) = args.controller(&recording)?;
+    let (which, source) = request.controller(&recording)?;
     let replay = match replay(&recording, &which) {
         Ok(replay) => replay,
         Err(e) => {
@@ -529,10 +525,9 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<i32> {
             return Ok(2);
         }
     };
-    let report = ReplayReport::new(&recording, &replay, args.tolerance, source);
+    let report = ReplayReport::new(&recording, &replay, request.tolerance, source);
     let json = serde_json::to_string_pretty(&report)?;
-    if let Some(dir) = &args.out {
-        use anyhow::Context;
+    if let Some(dir) = &request.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let path = dir.join("replay.json");
         std::fs::write(&path, format!("{json}\n"))
@@ -543,14 +538,14 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<i32> {
             .map(|c| (c.t_s, c.recorded, c.replayed))
             .collect();
         let title = format!("replay of {}", recording.file.display());
-        crate::plots::write_replay_plot(&dir.join("replay.png"), &title, &cycles)
+        output::plots::write_replay_plot(&dir.join("replay.png"), &title, &cycles)
             .context("writing replay.png")?;
     }
-    if args.json {
+    if request.json {
         println!("{json}");
     } else {
         print_replay(&report, &replay);
-        if let Some(dir) = &args.out {
+        if let Some(dir) = &request.out {
             println!("written: {}", dir.display());
         }
     }

@@ -1,73 +1,11 @@
 //! `tuner table`: the paper's Tab. 3 rerun on our model, our numbers beside the paper's.
 
+use crate::paper_table::{PaperColumn, PAPER_TABLE_3};
 use crate::simulation::{simulate, SimulationSetup};
-use contract::{GainSet, Scenario, Status};
+use contract::{Scenario, Status};
 use controller::LawKind;
 use output::optional_seconds;
 use serde::Serialize;
-
-/// One column of Tab. 3 as printed in the paper (errata of DESIGN.md §8 applied to the labels).
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct PaperColumn {
-    pub label: &'static str,
-    pub gains: GainSet,
-    pub mean_error_v: f64,
-    pub mean_error_psi_dot: f64,
-    pub convergence_time_s: f64,
-    pub rise_time_v_s: f64,
-    pub rise_time_psi_dot_s: f64,
-}
-
-/// The seven gain sets of Tab. 3 with the values the paper reports for them.
-pub const PAPER_TABLE_3: [PaperColumn; 7] = [
-    col(
-        "manual 1",
-        [10.0, 10.0, 0.1, 0.1],
-        [0.0646, 0.0654, 3.0, 0.5, 0.5],
-    ),
-    col(
-        "manual 2",
-        [500.0, 500.0, 0.1, 0.1],
-        [0.0561, 0.0561, 3.0, 0.5, 0.5],
-    ),
-    col(
-        "manual 3",
-        [500.0, 500.0, 0.01, 0.01],
-        [0.0123, 0.0120, 3.0, 0.08, 0.08],
-    ),
-    col(
-        "gwo iae",
-        [480.0, 480.0, 0.011, 0.001],
-        [0.0048, 0.0014, 9.0, 0.01, 0.08],
-    ),
-    col(
-        "gwo itae",
-        [401.0, 500.0, 0.01, 0.01],
-        [0.0014, 0.0049, 9.0, 0.05, 0.06],
-    ),
-    col(
-        "gwo ise",
-        [451.0, 350.0, 0.02, 0.01],
-        [0.0194, 0.0131, 3.0, 0.2, 0.1],
-    ),
-    col(
-        "gwo itse",
-        [455.0, 497.0, 0.004, 0.003],
-        [0.0042, 0.0036, 7.0, 0.03, 0.02],
-    ),
-];
-
-const fn col(label: &'static str, g: [f64; 4], v: [f64; 5]) -> PaperColumn {
-    PaperColumn {
-        label,
-        gains: GainSet::new(g[0], g[1], g[2], g[3]),
-        mean_error_v: v[0],
-        mean_error_psi_dot: v[1],
-        convergence_time_s: v[2],
-        rise_time_v_s: v[3],
-        rise_time_psi_dot_s: v[4],
-    }
-}
 
 /// Our numbers for one column.
 #[derive(Debug, Clone, Serialize)]
@@ -130,11 +68,19 @@ pub fn compute(scenario: &Scenario) -> anyhow::Result<Vec<TableRow>> {
         .collect()
 }
 
-/// `tuner table`: the rows on `scenario` (a name or a file), as a table or as JSON.
-pub fn run(scenario: &str, json: bool) -> anyhow::Result<i32> {
-    let scenario = Scenario::resolve(scenario)?;
-    let rows = compute(&scenario)?;
-    if json {
+/// `tuner table`, resolved.
+#[derive(Debug, Clone)]
+pub struct TableRequest {
+    pub scenario: Scenario,
+    /// JSON instead of a table.
+    pub json: bool,
+}
+
+/// `tuner table`: the rows on the scenario, as a table or as JSON.
+pub fn run(request: &TableRequest) -> anyhow::Result<i32> {
+    let scenario = &request.scenario;
+    let rows = compute(scenario)?;
+    if request.json {
         let doc = serde_json::json!({
             "scenario": scenario.name,
             "law": "sc",

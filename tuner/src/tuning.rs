@@ -19,8 +19,8 @@ use crate::batch::metrics_lanes::MetricsSoFar;
 use crate::batch::simulate_batch_while;
 use crate::batch::BatchMetrics;
 use crate::gwo::{Bounds, GreyWolfOptimiser, GwoConfig, GwoError, Objective};
+use crate::risk::Risk;
 use crate::simulation::{simulate_while, Continue, SimulationRun, SimulationSetup};
-use crate::sweep::stats::Risk;
 use contract::gains::GainField;
 use contract::{Criterion, FieldError, GainSet, Metrics, Scenario, Status};
 use controller::LawKind;
@@ -652,7 +652,7 @@ mod tests {
 
     fn robust(risk: Risk) -> TuningProblem {
         let mut p = slalom(Criterion::Iae);
-        let spec = crate::sweep::uncertainty::UncertaintySpec::plant_percent(20.0);
+        let spec = crate::uncertainty::UncertaintySpec::plant_percent(20.0);
         let mut draws: Vec<Scenario> = spec
             .draws(&p.scenario, 3, 0..6)
             .unwrap()

@@ -8,19 +8,20 @@
 //! [`SweepFile::assemble`] and [`write_outputs`] from the same per-run records.
 
 pub mod stats;
-pub mod uncertainty;
 
 use crate::batch::simulate_batch;
-use crate::commands::OptimiserArgs;
-use crate::compare::{contenders, Contender, ContenderKind};
+use crate::contenders::{contenders, Contender, ContenderKind};
+use crate::gwo::GwoConfig;
+use crate::number_format::fmt_num;
+use crate::progress::runs_bar;
 use crate::simulation::SimulationSetup;
 use crate::tuning::{tune, TuningProblem};
+use crate::uncertainty::{Draw, UncertaintySpec};
 use anyhow::Context;
-use clap::{Args, Subcommand};
-use contract::gains::GainFile;
-use contract::inputs::{resolve_scenario, COMMAND_LINE};
+use contract::inputs::COMMAND_LINE;
 use contract::{ConfigError, GainSet, Scenario, Status};
-use controller::schedule::{fuzzy_scheduler_for_law, GainSchedule};
+use controller::fuzzy::It2FuzzyScheduler;
+use controller::schedule::GainSchedule;
 use controller::{validate_gains, LawKind};
 use output::run_directory;
 use rayon::prelude::*;
@@ -30,98 +31,56 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use uncertainty::{Quantity, UncertaintySpec};
 
 /// The file a sweep writes and a merge reads.
 pub const SWEEP_FILE: &str = "sweep.json";
 
-#[derive(Debug, Args)]
-#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
-pub struct SweepCommand {
-    #[command(subcommand)]
-    pub action: Option<SweepAction>,
-    #[command(flatten)]
-    pub args: SweepArgs,
-}
-
-#[derive(Debug, Subcommand)]
-pub enum SweepAction {
-    /// Join the sweep.json of `--shard K/N` runs into the sweep.json of one unsharded run.
-    Merge(MergeArgs),
-}
-
-#[derive(Debug, Args)]
-pub struct MergeArgs {
-    /// The shards' output folders (or their sweep.json files), all N of them.
-    #[arg(required = true, num_args = 1..)]
-    pub shards: Vec<PathBuf>,
-    /// Output folder (default: runs/sweep-<scenario>-<time>).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Do not write the box plots.
-    #[arg(long)]
-    pub no_plots: bool,
-}
-
-#[derive(Debug, Clone, Args)]
-pub struct SweepArgs {
-    /// Draws of the model; every gain source runs on each.
-    #[arg(long, default_value_t = 100)]
+/// `tuner sweep`, resolved.
+#[derive(Debug, Clone)]
+pub struct SweepRequest {
+    /// The nominal scenario, with its horizon as asked for.
+    pub nominal: Scenario,
+    /// Draws of the whole sweep (all shards), ≥ 1.
     pub runs: u64,
     /// Seed of the draws.
-    #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// What varies: a TOML spec (docs/SWEEPS.md), or a number PCT for every plant parameter
-    /// uniform within ±PCT %. Without it every draw is the scenario itself.
-    #[arg(long, value_name = "SPEC")]
-    pub uncertainty: Option<String>,
-    /// A fixed torque delay (ms) added to every draw (overrides the spec's actuator.delay_ms).
-    #[arg(long, value_name = "MS")]
-    pub delay_ms: Option<f64>,
-    /// The nominal scenario (name or TOML file).
-    #[arg(long, default_value = "slalom")]
-    pub scenario: String,
-    /// Override the scenario's horizon (s).
-    #[arg(long)]
-    pub duration: Option<f64>,
-    /// Control law: sc, sc-discrete, pi or smc.
-    #[arg(long, default_value = "sc")]
+    /// Validated against `nominal`.
+    pub uncertainty: UncertaintySpec,
     pub law: LawKind,
-    /// A gain source k1,k2,t1,t2 (repeatable).
-    #[arg(long, value_name = "K1,K2,T1,T2")]
-    pub gains: Vec<String>,
-    /// A gain file as a source, e.g. from `tuner gwo` (repeatable).
-    #[arg(long, value_name = "FILE")]
-    pub gains_file: Vec<PathBuf>,
-    /// The IT2 fuzzy scheduler as a source.
-    #[arg(long)]
-    pub fuzzy: bool,
-    /// Fuzzy configuration (TOML); implies --fuzzy.
-    #[arg(long, value_name = "FILE")]
-    pub fuzzy_config: Option<PathBuf>,
-    /// The columns of `tuner compare` on the same draws: Tab. 3's three manual sets, the four GWO
-    /// sets (tuned here on the nominal scenario) and the fuzzy scheduler.
-    #[arg(long)]
-    pub compare: bool,
-    /// Seed of the GWO runs of --compare.
-    #[arg(long, default_value_t = 1)]
-    pub gwo_seed: u64,
-    /// The measure that picks each source's worst draw and heads the table: ise, itse, iae,
-    /// itae, peak_torque or torque_variation.
-    #[arg(long, default_value = "iae", value_parser = Measure::parse)]
+    pub sources: SweepSources,
+    /// The measure that picks each source's worst draw and heads the table.
     pub criterion: Measure,
-    /// Threads (0: all cores); the result does not depend on it.
-    #[arg(long, default_value_t = 0)]
+    /// Threads (0: all cores).
     pub threads: usize,
-    /// Run one slice K of N (1 ≤ K ≤ N) of the draws; `tuner sweep merge` joins the slices.
-    #[arg(long, value_name = "K/N")]
-    pub shard: Option<String>,
+    /// The slice of the draws to run; `None` for all of them.
+    pub shard: Option<Shard>,
     /// Output folder (default: runs/sweep-<scenario>-<time>).
-    #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Do not write the box plots.
-    #[arg(long)]
-    pub no_plots: bool,
+    /// Whether the box plots are written.
+    pub plots: bool,
+}
+
+/// The gain sources a sweep runs, in the order they are listed; none at all is the paper's set.
+#[derive(Debug, Clone, Default)]
+pub struct SweepSources {
+    /// The columns of `tuner compare` first: Tab. 3's manual sets, the four GWO sets tuned here
+    /// on the nominal scenario with this configuration, and this fuzzy scheduler.
+    pub compare: Option<(GwoConfig, It2FuzzyScheduler)>,
+    /// Fixed gain sets with their labels (`--gains`, then `--gains-file`).
+    pub fixed: Vec<(String, GainSet)>,
+    /// The fuzzy scheduler as a source of its own, after the fixed ones.
+    pub fuzzy: Option<It2FuzzyScheduler>,
+}
+
+/// `tuner sweep merge`, resolved.
+#[derive(Debug, Clone)]
+pub struct MergeRequest {
+    /// The shards' output folders or their sweep.json files, all N of them (at least one).
+    pub shards: Vec<PathBuf>,
+    /// Output folder (default: runs/sweep-<scenario>-<time>).
+    pub out: Option<PathBuf>,
+    /// Whether the box plots are written.
+    pub plots: bool,
 }
 
 /// One slice of the draws.
@@ -132,23 +91,6 @@ pub struct Shard {
 }
 
 impl Shard {
-    pub fn parse(text: &str) -> Result<Shard, ConfigError> {
-        let bad = |reason: String| ConfigError::new(COMMAND_LINE, "--shard", reason);
-        let (k, n) = text
-            .split_once('/')
-            .ok_or_else(|| bad(format!("is `{text}`; expected K/N, e.g. 1/4")))?;
-        let parse = |s: &str| {
-            s.trim()
-                .parse::<u64>()
-                .map_err(|_| bad(format!("is `{text}`; K and N must be whole numbers")))
-        };
-        let (k, n) = (parse(k)?, parse(n)?);
-        if n == 0 || k == 0 || k > n {
-            return Err(bad(format!("is `{text}`; it needs 1 ≤ K ≤ N")));
-        }
-        Ok(Shard { k, n })
-    }
-
     pub fn contains(&self, draw: u64) -> bool {
         draw % self.n == self.k - 1
     }
@@ -328,104 +270,35 @@ fn worst_record<'r>(records: &[&'r RunRecord], m: Measure) -> Option<&'r RunReco
     })
 }
 
-/// `--uncertainty SPEC|PCT` and `--delay-ms MS` as one spec, validated against the scenario;
-/// errors name the file (or the flag) and the field.
-pub fn resolve_uncertainty(
-    uncertainty: Option<&str>,
-    delay_ms: Option<f64>,
-    nominal: &Scenario,
-) -> Result<UncertaintySpec, ConfigError> {
-    let (mut spec, file) = match uncertainty {
-        None => (UncertaintySpec::default(), COMMAND_LINE.to_string()),
-        Some(text) => match text.trim().parse::<f64>() {
-            Ok(pct) => {
-                if !(pct.is_finite() && (0.0..100.0).contains(&pct)) {
-                    return Err(ConfigError::new(
-                        COMMAND_LINE,
-                        "--uncertainty",
-                        format!("is {pct} %; a plant parameter's spread must be in [0, 100) %"),
-                    ));
-                }
-                (
-                    UncertaintySpec::plant_percent(pct),
-                    COMMAND_LINE.to_string(),
-                )
-            }
-            Err(_) => (
-                UncertaintySpec::load(Path::new(text))?,
-                Path::new(text).display().to_string(),
-            ),
-        },
-    };
-    if let Some(ms) = delay_ms {
-        if !(ms.is_finite() && ms >= 0.0) {
-            return Err(ConfigError::new(
-                COMMAND_LINE,
-                "--delay-ms",
-                format!("is {ms}; it must be a finite number of ms >= 0"),
-            ));
-        }
-        spec.actuator.delay_ms = Some(Quantity::Fixed(ms));
-    }
-    spec.validate(nominal).map_err(|e| {
-        // A shorthand's mistakes belong to its flag, a file's to the file.
-        if file == COMMAND_LINE && e.field.starts_with("actuator.delay_ms") {
-            ConfigError::new(COMMAND_LINE, "--delay-ms", e.reason)
-        } else if file == COMMAND_LINE {
-            ConfigError::new(
-                COMMAND_LINE,
-                "--uncertainty",
-                format!("{}: {}", e.field, e.reason),
-            )
-        } else {
-            e.in_file(&file)
-        }
-    })?;
-    Ok(spec)
-}
-
-/// The gain sources the flags name, in the order given (default: the paper's set).
-fn sources(args: &SweepArgs, nominal: &Scenario) -> anyhow::Result<Vec<Contender>> {
+/// The gain sources of the request, checked against the law, with labels made unique.
+fn sources(request: &SweepRequest) -> anyhow::Result<Vec<Contender>> {
+    let nominal = &request.nominal;
+    let law = request.law;
     let fixed = |label: String, gains: GainSet| Contender {
         label,
         kind: ContenderKind::Manual,
         gains: Some(gains),
         schedule: GainSchedule::Fixed,
     };
-    let fuzzy_wanted = args.fuzzy || args.fuzzy_config.is_some();
-    let scheduler =
-        || fuzzy_scheduler_for_law(args.fuzzy_config.as_deref(), args.law, nominal.dt_s);
     let mut out = Vec::new();
-    if args.compare {
-        let all = contenders(scheduler()?, |criterion| {
-            let problem = TuningProblem::new(nominal.clone(), args.law, criterion);
+    if let Some((config, scheduler)) = &request.sources.compare {
+        let all = contenders(scheduler.clone(), |criterion| {
+            let problem = TuningProblem::new(nominal.clone(), law, criterion);
             problem.validate().map_err(|e| e.in_file(COMMAND_LINE))?;
-            let config = OptimiserArgs::default_with(args.gwo_seed, args.threads).config()?;
-            let result = tune(&problem, config, |_, _| {})?;
+            let result = tune(&problem, *config, |_, _| {})?;
             Ok((result.gains, ContenderKind::gwo(criterion, result, None)))
         })?;
         out.extend(all);
     }
-    for text in &args.gains {
-        let gains = GainSet::parse_list(text).map_err(|e| {
-            ConfigError::new(COMMAND_LINE, format!("--gains {}", e.field), e.reason)
-        })?;
-        out.push(fixed(format!("gains {text}"), gains));
+    for (label, gains) in &request.sources.fixed {
+        out.push(fixed(label.clone(), *gains));
     }
-    for path in &args.gains_file {
-        let file = GainFile::load(path)?;
-        let label = file
-            .source
-            .clone()
-            .unwrap_or_else(|| path.display().to_string());
-        out.push(fixed(label, file.gains()));
-    }
-    if fuzzy_wanted && !args.compare {
+    if let Some(scheduler) = &request.sources.fuzzy {
         out.push(Contender {
             label: "fuzzy".into(),
             kind: ContenderKind::Fuzzy,
             gains: None,
-            schedule: GainSchedule::Fuzzy(Box::new(scheduler()?)),
+            schedule: GainSchedule::Fuzzy(Box::new(scheduler.clone())),
         });
     }
     if out.is_empty() {
@@ -433,7 +306,7 @@ fn sources(args: &SweepArgs, nominal: &Scenario) -> anyhow::Result<Vec<Contender
     }
     for c in &out {
         if let Some(g) = c.gains {
-            validate_gains(args.law, &g, nominal.dt_s).map_err(|e| {
+            validate_gains(law, &g, nominal.dt_s).map_err(|e| {
                 ConfigError::new(
                     COMMAND_LINE,
                     format!("{} {}", c.label, e.field),
@@ -466,7 +339,7 @@ const RUNS_PER_JOB: usize = 32;
 /// records are sorted by [`SweepFile::assemble`], so the result does not depend on the thread
 /// count or the batching.
 pub fn run_draws(
-    draws: &[uncertainty::Draw],
+    draws: &[Draw],
     sources: &[Contender],
     law: LawKind,
     threads: usize,
@@ -524,61 +397,39 @@ pub fn run_draws(
     Ok(records)
 }
 
-/// A progress bar over a sweep's runs; hidden when stderr is not a terminal.
-fn runs_bar(runs: u64) -> indicatif::ProgressBar {
-    let bar = indicatif::ProgressBar::new(runs);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{prefix} [{bar:40}] {pos}/{len} runs ({per_sec}, eta {eta})",
-        )
-        .expect("a valid template")
-        .progress_chars("=> "),
-    );
-    bar.set_prefix("sweep");
-    bar
-}
+/// Runs `tuner sweep`: every source on every draw (of the shard), sweep.json and its outputs,
+/// and the tables on stdout.
+pub fn run(request: &SweepRequest) -> anyhow::Result<i32> {
+    let nominal = &request.nominal;
+    let shard = request.shard;
+    let sources = sources(request)?;
+    let out = run_directory(request.out.as_deref(), &format!("sweep-{}", nominal.name))?;
 
-pub fn run(command: &SweepCommand) -> anyhow::Result<i32> {
-    match &command.action {
-        Some(SweepAction::Merge(args)) => merge(args),
-        None => sweep(&command.args),
-    }
-}
-
-fn sweep(args: &SweepArgs) -> anyhow::Result<i32> {
-    let nominal = resolve_scenario(&args.scenario, args.duration)?;
-    if args.runs == 0 {
-        return Err(ConfigError::new(COMMAND_LINE, "--runs", "must be >= 1").into());
-    }
-    let spec = resolve_uncertainty(args.uncertainty.as_deref(), args.delay_ms, &nominal)?;
-    let shard = args.shard.as_deref().map(Shard::parse).transpose()?;
-    let sources = sources(args, &nominal)?;
-    let out = run_directory(args.out.as_deref(), &format!("sweep-{}", nominal.name))?;
-
-    let indices = (0..args.runs).filter(|i| shard.is_none_or(|s| s.contains(*i)));
-    let draws = spec
-        .draws(&nominal, args.seed, indices)
+    let indices = (0..request.runs).filter(|i| shard.is_none_or(|s| s.contains(*i)));
+    let draws = request
+        .uncertainty
+        .draws(nominal, request.seed, indices)
         .map_err(|e| e.in_file(COMMAND_LINE))?;
 
     let started = Instant::now();
     let bar = runs_bar((draws.len() * sources.len()) as u64);
-    let results = run_draws(&draws, &sources, args.law, args.threads, &bar)?;
+    let results = run_draws(&draws, &sources, request.law, request.threads, &bar)?;
     bar.finish_and_clear();
     let elapsed = started.elapsed().as_secs_f64();
 
     let file = sweep_file(
-        &nominal,
-        args.law,
-        args.seed,
-        args.runs,
-        spec,
-        args.criterion,
+        nominal,
+        request.law,
+        request.seed,
+        request.runs,
+        request.uncertainty.clone(),
+        request.criterion,
         &sources,
         draws,
         results,
         shard,
     )?;
-    write_outputs(&file, &out, !args.no_plots)?;
+    write_outputs(&file, &out, request.plots)?;
     print!("{}", markdown(&file));
     let runs = file.results.len();
     println!(
@@ -600,7 +451,7 @@ pub fn sweep_file(
     uncertainty: UncertaintySpec,
     criterion: Measure,
     sources: &[Contender],
-    draws: Vec<uncertainty::Draw>,
+    draws: Vec<Draw>,
     results: Vec<RunRecord>,
     shard: Option<Shard>,
 ) -> anyhow::Result<SweepFile> {
@@ -659,7 +510,7 @@ pub fn write_outputs(file: &SweepFile, out: &Path, plots: bool) -> anyhow::Resul
         std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
     }
     if plots {
-        crate::plots::write_sweep_plots(out, &plot_data(file))
+        output::plots::write_sweep_plots(out, &plot_data(file))
             .with_context(|| format!("cannot write the box plots in {}", out.display()))?;
     }
     Ok(())
@@ -667,11 +518,11 @@ pub fn write_outputs(file: &SweepFile, out: &Path, plots: bool) -> anyhow::Resul
 
 /// Per measure, per source, the values over the draws (failed runs left out; their count
 /// goes in the label).
-fn plot_data(file: &SweepFile) -> Vec<crate::plots::SweepMeasure> {
+fn plot_data(file: &SweepFile) -> Vec<output::plots::SweepMeasure> {
     let id = &file.identity;
     Measure::ALL
         .iter()
-        .map(|m| crate::plots::SweepMeasure {
+        .map(|m| output::plots::SweepMeasure {
             file_stem: m.name().to_string(),
             title: format!(
                 "{} over {} draws of {} (seed {})",
@@ -708,7 +559,7 @@ fn plot_data(file: &SweepFile) -> Vec<crate::plots::SweepMeasure> {
 
 fn fmt_stat(v: Option<f64>) -> String {
     match v {
-        Some(v) => crate::compare::fmt_num(v),
+        Some(v) => fmt_num(v),
         None => "∞ (failed)".into(),
     }
 }
@@ -793,9 +644,11 @@ fn describe(identity: &SweepIdentity) -> String {
     }
 }
 
-fn merge(args: &MergeArgs) -> anyhow::Result<i32> {
+/// Runs `tuner sweep merge`: the shards' sweep.json joined into the one an unsharded run
+/// writes, with its outputs and tables.
+pub fn merge(request: &MergeRequest) -> anyhow::Result<i32> {
     let mut files = Vec::new();
-    for p in &args.shards {
+    for p in &request.shards {
         let path = if p.is_dir() {
             p.join(SWEEP_FILE)
         } else {
@@ -859,10 +712,10 @@ fn merge(args: &MergeArgs) -> anyhow::Result<i32> {
     }
     let merged = SweepFile::assemble(identity, None, draws, results);
     let out = run_directory(
-        args.out.as_deref(),
+        request.out.as_deref(),
         &format!("sweep-{}", merged.identity.scenario),
     )?;
-    write_outputs(&merged, &out, !args.no_plots)?;
+    write_outputs(&merged, &out, request.plots)?;
     print!("{}", markdown(&merged));
     println!("sweep folder: {}", out.display());
     Ok(0)
@@ -894,10 +747,6 @@ mod tests {
         for i in 0..100 {
             assert_eq!(shards.iter().filter(|s| s.contains(i)).count(), 1);
         }
-        assert!(Shard::parse("0/4").is_err());
-        assert!(Shard::parse("5/4").is_err());
-        assert!(Shard::parse("2").is_err());
-        assert_eq!(Shard::parse("2/4").unwrap(), Shard { k: 2, n: 4 });
     }
 
     #[test]

@@ -6,6 +6,7 @@
 //! is over the completed runs, and the failure fractions say how many did not. Quantiles are
 //! nearest-rank (the ⌈p·n⌉-th smallest), so a merged sweep gives the same numbers as one run.
 
+use crate::risk::{nearest_rank, Risk};
 use crate::simulation::SimulationRun;
 use contract::{Criterion, Status};
 use serde::{Deserialize, Serialize};
@@ -151,19 +152,6 @@ pub struct Stats {
     pub worst: Option<f64>,
 }
 
-/// The index of the ⌈p·n⌉-th smallest of n sorted values (nearest rank, 1 ≤ rank ≤ n); n ≥ 1.
-fn nearest_rank_index(n: usize, p: f64) -> usize {
-    ((p * n as f64).ceil() as usize).clamp(1, n) - 1
-}
-
-/// The ⌈p·n⌉-th smallest of `sorted` (nearest rank), `None` when empty or not finite.
-pub fn nearest_rank(sorted: &[f64], p: f64) -> Option<f64> {
-    if sorted.is_empty() {
-        return None;
-    }
-    Some(sorted[nearest_rank_index(sorted.len(), p)]).filter(|v| v.is_finite())
-}
-
 impl Stats {
     pub fn of(records: &[&RunRecord], m: Measure) -> Self {
         let mut all: Vec<f64> = records.iter().map(|r| r.rank_value(m)).collect();
@@ -190,41 +178,6 @@ impl Stats {
     }
 }
 
-/// How a robust criterion summarises a gain set's values over the draws.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum Risk {
-    Mean,
-    P90,
-    Worst,
-}
-
-impl Risk {
-    pub fn name(&self) -> &'static str {
-        match self {
-            Risk::Mean => "mean",
-            Risk::P90 => "p90",
-            Risk::Worst => "worst",
-        }
-    }
-
-    /// The risk of `values` (all finite, one per draw, in draw order).
-    pub fn of(&self, values: &[f64]) -> f64 {
-        match self {
-            Risk::Mean => values.iter().sum::<f64>() / values.len().max(1) as f64,
-            Risk::P90 => {
-                if values.is_empty() {
-                    return 0.0;
-                }
-                let mut sorted = values.to_vec();
-                sorted.sort_by(f64::total_cmp);
-                sorted[nearest_rank_index(sorted.len(), 0.9)]
-            }
-            Risk::Worst => values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -245,13 +198,7 @@ mod tests {
     }
 
     #[test]
-    fn quantiles_are_nearest_rank_and_failures_rank_worst() {
-        let sorted: Vec<f64> = (1..=10).map(f64::from).collect();
-        assert_eq!(nearest_rank(&sorted, 0.5), Some(5.0));
-        assert_eq!(nearest_rank(&sorted, 0.9), Some(9.0));
-        assert_eq!(nearest_rank(&sorted, 0.99), Some(10.0));
-        assert_eq!(nearest_rank(&[], 0.5), None);
-
+    fn failures_rank_worst_in_the_quantiles() {
         let mut records: Vec<RunRecord> = (0..10)
             .map(|i| record(i, Status::Completed, (i + 1) as f64))
             .collect();
@@ -264,15 +211,5 @@ mod tests {
         assert_eq!(s.p50, Some(6.0));
         let completed = [1.0, 2.0, 3.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0];
         assert_eq!(s.mean, Some(completed.iter().sum::<f64>() / 9.0));
-    }
-
-    #[test]
-    fn risks_summarise_draws() {
-        let v = [3.0, 1.0, 2.0, 10.0];
-        assert_eq!(Risk::Mean.of(&v), 4.0);
-        assert_eq!(Risk::P90.of(&v), 10.0);
-        assert_eq!(Risk::Worst.of(&v), 10.0);
-        let w: Vec<f64> = (1..=20).map(f64::from).collect();
-        assert_eq!(Risk::P90.of(&w), 18.0);
     }
 }

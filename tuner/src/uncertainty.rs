@@ -1,4 +1,5 @@
-//! The model uncertainty a sweep draws from: which numbers of a scenario vary, and how.
+//! The model uncertainty that sweeps and robust tuning draw from: which numbers of a scenario
+//! vary, and how.
 //!
 //! A spec is a TOML file (docs/SWEEPS.md), or the shorthands `--uncertainty PCT` (every plant
 //! parameter uniform within ±PCT %) and `--delay-ms MS` (a fixed torque delay on every draw).
