@@ -47,7 +47,7 @@ mod tests {
     use controller_process::ControllerConfig;
     use ipc::ProcessOptions;
     use plant_process::{Mode, PlantConfig};
-    use supervisor_core::launch::process_command;
+    use supervisor_core::child_process::process_command;
 
     /// What the child parses from the argv the supervisor builds.
     fn as_child(role: &str, args: Vec<String>) -> Command {

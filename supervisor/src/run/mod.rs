@@ -1,7 +1,7 @@
 //! `supervisor run`: the main job. Launches plant and controller for one scenario, watches them,
 //! records every sample to MCAP, measures timing, and writes the run folder.
 //!
-//! Four steps, one module each: [`launch`] (run folder, recorder, children, handshake),
+//! Four steps, one module each: [`stack`] (run folder, recorder, children, handshake),
 //! [`watch`] (drain the services, inject the fault plan, restart a dead controller),
 //! [`shutdown`] (stop the children and drain what they still send), [`report`] (report.json,
 //! trace.csv, plots, the printed summary). What the supervisor keeps while it watches is a
@@ -14,13 +14,13 @@
 
 pub mod collector;
 pub mod fault_tracking;
-pub mod launch;
 pub mod loop_timing;
 pub mod progress;
 pub mod recording;
 pub mod report;
 pub mod scheduling;
 pub mod shutdown;
+pub mod stack;
 pub mod watch;
 
 use anyhow::Context;
@@ -114,7 +114,7 @@ pub fn run(args: &SupervisorRunArgs) -> anyhow::Result<i32> {
     let choice = args.scheduler.choice(SchedulerKind::Fuzzy)?;
     let schedule = GainSchedule::resolve(&choice, &mut resolved)?;
 
-    let stack = launch::launch(args, &resolved, &schedule)?;
+    let stack = stack::launch(args, &resolved, &schedule)?;
     let run_id = stack.run_id.clone();
     let exit_code = watch_and_report(args, &resolved, schedule, stack);
     // The stack (our node, and the children) is gone: nothing of the run may stay behind.
@@ -129,7 +129,7 @@ fn watch_and_report(
     args: &SupervisorRunArgs,
     resolved: &contract::ResolvedRun,
     schedule: GainSchedule,
-    mut stack: launch::Stack,
+    mut stack: stack::Stack,
 ) -> anyhow::Result<i32> {
     let mut collector = collector::Collector::new(resolved, stack.recorder.take(), schedule);
     let policy = watch::WatchPolicy::new(args, resolved, collector.scheduling.schedule());

@@ -1,8 +1,8 @@
 //! Step 4: the run folder's report.json, trace.csv and plots, and the summary printed after.
 
 use super::collector::Collector;
-use super::launch::Stack;
 use super::shutdown::Counts;
+use super::stack::Stack;
 use super::watch::{WatchEnd, PLANT_SILENCE_LIMIT};
 use super::SupervisorRunArgs;
 use anyhow::Context;

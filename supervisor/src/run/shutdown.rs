@@ -4,7 +4,7 @@
 //! is finished.
 
 use super::collector::Collector;
-use super::launch::Stack;
+use super::stack::Stack;
 use super::watch::{drain, WatchEnd};
 use anyhow::Context;
 use contract::report::{LiveCounts, SampleCounts};

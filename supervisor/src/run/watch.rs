@@ -3,9 +3,9 @@
 
 use super::collector::Collector;
 use super::fault_tracking::ProcessFault;
-use super::launch::{Children, Stack};
+use super::stack::{Children, Stack};
 use super::SupervisorRunArgs;
-use crate::launch::ChildProcess;
+use crate::child_process::ChildProcess;
 use crate::recorder::Record;
 use contract::faults::Fault;
 use contract::ResolvedRun;

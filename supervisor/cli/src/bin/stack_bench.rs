@@ -38,7 +38,7 @@ struct Args {
 }
 
 fn sibling(name: &str) -> Result<PathBuf> {
-    supervisor_core::launch::sibling_binary(name)
+    supervisor_core::child_process::sibling_binary(name)
 }
 
 fn run_json(program: &str, args: &[String]) -> Result<Value> {

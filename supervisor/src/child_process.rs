@@ -1,4 +1,5 @@
-//! Starting, watching and stopping the child processes.
+//! The child processes of the stack: the command that starts one ([`ProcessCommand`]), and
+//! starting, watching and stopping it ([`ChildProcess`]).
 
 use anyhow::Context;
 use nix::sys::signal::{kill, Signal};

@@ -1,7 +1,7 @@
 //! Step 1: the run folder, the recorder, the children and the start-up handshake.
 
 use super::{RunInfo, SupervisorRunArgs};
-use crate::launch::{process_command, ChildProcess, ProcessCommand};
+use crate::child_process::{process_command, ChildProcess, ProcessCommand};
 use crate::live::{LiveFeed, LiveServer};
 use crate::recorder::{Recorder, RecorderOptions};
 use anyhow::Context;
