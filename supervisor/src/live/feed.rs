@@ -9,7 +9,7 @@ use std::thread::Thread;
 
 use crossbeam::queue::ArrayQueue;
 
-use crate::recorder::TOPICS;
+use crate::recorder::{MessageSink, TOPICS};
 
 /// Messages the queue holds: 2 s of a full-rate run (states and torques at 1 kHz each), so a
 /// pump starved of CPU for that long loses nothing.
@@ -130,9 +130,11 @@ impl LiveFeed {
             pending: false,
         }
     }
+}
 
-    /// Offers the message `bytes` of topic index `topic`, logged at `log_time` (wall ns).
-    pub fn offer(&mut self, topic: usize, bytes: &[u8], log_time: u64) {
+/// The recorder's writer thread offers it every message it wrote.
+impl MessageSink for LiveFeed {
+    fn offer(&mut self, topic: usize, bytes: &[u8], log_time: u64) {
         let counters = &self.intake.counters;
         let clients = counters.subscribers(topic);
         if clients == 0 {
@@ -156,7 +158,7 @@ impl LiveFeed {
     }
 
     /// Wakes the pump for what was offered since the last call (once per batch, not per message).
-    pub fn flush(&mut self) {
+    fn flush(&mut self) {
         if std::mem::take(&mut self.pending) {
             self.pump.unpark();
         }

@@ -2,9 +2,9 @@
 //! (subprotocol `foxglove.sdk.v1`), with the Foxglove SDK's server.
 //!
 //! The topics are run.mcap's, message for message: the recorder's writer thread, which already
-//! serialises every message for the file, offers the same bytes to a [`LiveFeed`] (one
-//! definition of each topic and its schema, [`crate::recorder::TOPIC_TABLE`], for both sinks).
-//! The feed never blocks the writer: it copies the message into a bounded queue, or counts it
+//! serialises every message for the file, offers the same bytes to a [`LiveFeed`], the
+//! recorder's [`MessageSink`](crate::recorder::MessageSink) (one definition of each topic and
+//! its schema, [`crate::recorder::TOPIC_TABLE`], for both). The feed never blocks the writer: it copies the message into a bounded queue, or counts it
 //! dropped when the queue is full. A pump thread of its own hands the queue to the SDK, whose
 //! server runs on a tokio runtime of its own (one worker, normal scheduling), so neither the
 //! watch loop nor the plant's and controller's loops ever wait on a viewer.
@@ -24,7 +24,7 @@ use contract::config::ConfigError;
 use contract::COMMAND_LINE;
 
 pub use feed::LiveFeed;
-pub use server::{LiveServer, BACKLOG};
+pub use server::{LiveOptions, LiveServer, BACKLOG};
 
 /// Where `--live` alone listens.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
@@ -45,14 +45,6 @@ pub struct LiveArgs {
     /// recording keeps every sample). Default: all of them, 1 kHz.
     #[arg(long, value_name = "HZ", requires = "live")]
     pub live_rate: Option<f64>,
-}
-
-/// What `--live` resolved to.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LiveOptions {
-    pub addr: SocketAddr,
-    /// `None`: every state and torque.
-    pub rate_hz: Option<f64>,
 }
 
 impl LiveArgs {

@@ -26,7 +26,6 @@ use foxglove::{Context, PartialMetadata, RawChannel, Schema, WebSocketServerHand
 
 use super::feed::{Intake, LiveFeed};
 use super::relay;
-use super::LiveOptions;
 use crate::recorder::TOPIC_TABLE;
 
 /// Messages the SDK queues per client before it drops the oldest: about half a second of a
@@ -42,6 +41,14 @@ const LINGER: Duration = Duration::from_millis(300);
 
 /// How long stopping may wait for clients to close; a client that stopped reading never does.
 const STOP_TIMEOUT: Duration = Duration::from_secs(1);
+
+/// Where the live server listens, and how it thins the stream.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LiveOptions {
+    pub addr: SocketAddr,
+    /// At most this many /state and /torque messages per second each; `None`: every one.
+    pub rate_hz: Option<f64>,
+}
 
 /// Why the live server did not start.
 #[derive(Debug, thiserror::Error)]

@@ -211,7 +211,7 @@ mod tests {
         );
         assert_eq!(m["t_s"], 0.011);
         assert_eq!(nulls.get(), 0);
-        let topic = &super::super::TOPIC_TABLE[super::super::HISTOGRAM_TOPIC];
+        let topic = &super::super::topics::TOPIC_TABLE[super::super::topics::HISTOGRAM_TOPIC];
         assert_eq!(topic.name, "/timing/histogram");
         let schema = serde_json::to_value(topic.json_schema()).unwrap();
         assert_eq!(

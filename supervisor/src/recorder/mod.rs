@@ -20,9 +20,9 @@
 //!   [`SNAPSHOT_INTERVAL`];
 //! - `/faults`: [`FaultMessage`], each fault as it is injected, detected and recovered.
 //!
-//! With `--live` the writer thread also offers every message it wrote, bytes as written, to
-//! the live server's feed ([`crate::live`]), which never blocks it: one definition of each topic
-//! for both sinks.
+//! The writer thread also offers every message it wrote, bytes as written, to the
+//! [`MessageSink`] it was given (with `--live`, the live server's feed), which never blocks it:
+//! one definition of each topic for the file and the sink.
 //!
 //! Every message carries `seq`. Non-finite floats are written as `null` and counted
 //! ([`RecorderStats::nulls`]).
@@ -42,14 +42,9 @@ mod testing;
 mod topics;
 mod writer;
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::thread::{self, JoinHandle};
-use std::time::Duration;
-
-use mcap::McapError;
-use serde::Serialize;
 
 pub use fields::{FiniteOrNull, NullCount, VariantName};
 pub use histogram::SNAPSHOT_INTERVAL;
@@ -58,87 +53,8 @@ pub use topics::{
     TimingMessage, TimingRecord, Topic, TopicMessage, TorqueMessage, FAULTS_TOPIC, HISTOGRAM_TOPIC,
     TOPICS, TOPIC_TABLE,
 };
-use writer::{Shared, Sink};
-
-/// How to record.
-#[derive(Debug)]
-pub struct RecorderOptions {
-    /// Queue capacity in records; 65536 is about 30 s of nominal traffic, enough to ride out a
-    /// stalled disk.
-    pub capacity: usize,
-    /// Longest time a written record stays in an open chunk, i.e. the most a SIGKILL loses.
-    pub flush_interval: Duration,
-    /// Run configuration, written as the MCAP metadata record `config`.
-    pub metadata: BTreeMap<String, String>,
-    /// Where the writer thread also hands every message it writes (`--live`).
-    pub live: Option<crate::live::LiveFeed>,
-}
-
-impl Default for RecorderOptions {
-    fn default() -> Self {
-        Self {
-            capacity: 65_536,
-            flush_interval: Duration::from_millis(250),
-            metadata: BTreeMap::new(),
-            live: None,
-        }
-    }
-}
-
-/// What a finished recording holds.
-#[derive(Serialize, Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct RecorderStats {
-    /// Messages written per topic, in the order of [`TOPICS`].
-    pub recorded: [u64; TOPICS.len()],
-    /// Records refused by [`Recorder::push`] because the queue was full.
-    pub dropped: u64,
-    /// Size of the finished file.
-    pub bytes: u64,
-    /// Non-finite floats written as `null` (JSON has no NaN); expected to be 0.
-    pub nulls: u64,
-}
-
-impl RecorderStats {
-    /// Messages written on all topics.
-    pub fn recorded_total(&self) -> u64 {
-        self.recorded.iter().sum()
-    }
-}
-
-/// Why recording failed.
-#[derive(Debug, thiserror::Error)]
-pub enum RecorderError {
-    /// A zero-capacity queue could never accept a record.
-    #[error("recorder queue capacity must be at least 1")]
-    ZeroCapacity,
-    /// The file could not be created.
-    #[error("cannot create {}: {source}", .path.display())]
-    Create {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    /// Writing the MCAP failed (disk full, I/O error); records after the failure are lost.
-    #[error("cannot write MCAP {}: {source}", .path.display())]
-    Write {
-        path: PathBuf,
-        #[source]
-        source: McapError,
-    },
-    /// The last buffered bytes could not be written when closing.
-    #[error("cannot close {}: {source}", .path.display())]
-    Close {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    /// The OS refused a thread.
-    #[error("cannot start the MCAP writer thread: {0}")]
-    Spawn(#[source] std::io::Error),
-    /// A bug in the writer thread; the file has no summary.
-    #[error("the MCAP writer thread panicked")]
-    WriterPanicked,
-}
+use writer::{McapWriter, Shared};
+pub use writer::{MessageSink, RecorderError, RecorderOptions, RecorderStats};
 
 /// Records to an MCAP file from a thread of its own. See the module docs.
 pub struct Recorder {
@@ -155,15 +71,15 @@ impl Recorder {
         if options.capacity == 0 {
             return Err(RecorderError::ZeroCapacity);
         }
-        let live = options.live.take();
-        let sink = Sink::create(path, &options, live)?;
-        let clock_offset_ns = sink.clock_offset_ns();
+        let sink = options.sink.take();
+        let writer = McapWriter::create(path, &options, sink)?;
+        let clock_offset_ns = writer.clock_offset_ns();
         let shared = Arc::new(Shared::new(options.capacity));
         let thread_shared = Arc::clone(&shared);
         let flush_interval = options.flush_interval;
         let thread = thread::Builder::new()
             .name("mcap-writer".into())
-            .spawn(move || sink.run(&thread_shared, flush_interval))
+            .spawn(move || writer.run(&thread_shared, flush_interval))
             .map_err(RecorderError::Spawn)?;
         Ok(Self {
             shared,
@@ -233,6 +149,11 @@ impl Drop for Recorder {
 
 #[cfg(test)]
 mod tests {
+    use std::collections::BTreeMap;
+    use std::io::{BufRead, BufReader, Write as _};
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+
     use super::testing::{
         assert_gap_free, json, read_messages, state, temp_path, torque, violations,
     };
@@ -464,6 +385,132 @@ mod tests {
             "10 states and the final histogram snapshot"
         );
         std::fs::remove_file(&path).ok();
+    }
+
+    #[test]
+    fn full_queue_drops_and_counts_instead_of_blocking() {
+        let path = temp_path("full");
+        let options = RecorderOptions {
+            capacity: 16,
+            ..Default::default()
+        };
+        let rec = Recorder::start(&path, options).unwrap();
+        let pushed = 100_000u64;
+        let mut refused = 0;
+        let started = Instant::now();
+        for seq in 0..pushed / 2 {
+            refused += u64::from(!rec.push(Record::State(state(seq))));
+            refused += u64::from(!rec.push(Record::Torque(torque(seq))));
+        }
+        let elapsed = started.elapsed();
+        assert!(refused > 0, "the writer kept up with a tight loop?");
+        assert_eq!(rec.dropped(), refused);
+        let stats = rec.finish().unwrap();
+        assert_eq!(stats.dropped, refused);
+        let samples = stats.recorded[0] + stats.recorded[1];
+        assert_eq!(samples + stats.dropped, pushed);
+        eprintln!(
+            "capacity 16: {pushed} pushes in {elapsed:?}, {refused} dropped, {samples} recorded"
+        );
+        // What was recorded is in order (seq increasing), just not gap-free.
+        let bytes = std::fs::read(&path).unwrap();
+        let (messages, error) = read_messages(&bytes);
+        assert!(error.is_none());
+        let seqs: Vec<u64> = messages[0]
+            .iter()
+            .map(|m| json(m)["seq"].as_u64().unwrap())
+            .collect();
+        assert!(seqs.windows(2).all(|w| w[0] < w[1]));
+        std::fs::remove_file(&path).ok();
+    }
+
+    const CRASH_ENV: &str = "CLMR_RECORDER_CRASH_FILE";
+
+    /// The child of `sigkill_loses_at_most_one_flush_interval`: records state/torque pairs at
+    /// 1 kHz with default options and reports its progress until it is killed.
+    #[test]
+    #[ignore = "run as a child process by sigkill_loses_at_most_one_flush_interval"]
+    fn crash_child() {
+        let Some(path) = std::env::var_os(CRASH_ENV) else {
+            return;
+        };
+        let rec = Recorder::start(Path::new(&path), RecorderOptions::default()).unwrap();
+        let mut out = std::io::stdout().lock();
+        let start = Instant::now();
+        for seq in 0..10_000u64 {
+            // Absolute deadlines: 1 kHz on average whatever the sleep overshoot.
+            let deadline = start + Duration::from_micros(1_000 * seq);
+            if let Some(wait) = deadline.checked_duration_since(Instant::now()) {
+                thread::sleep(wait);
+            }
+            rec.push(Record::State(state(seq)));
+            rec.push(Record::Torque(torque(seq)));
+            // A write error means the parent is gone: stop.
+            if seq % 10 == 9
+                && (writeln!(out, "pushed {}", seq + 1).is_err() || out.flush().is_err())
+            {
+                break;
+            }
+        }
+    }
+
+    /// A supervisor killed with SIGKILL leaves a file readable up to its last flush: at most
+    /// one flush interval (250 ms, ~250 state/torque pairs) is lost.
+    #[test]
+    fn sigkill_loses_at_most_one_flush_interval() {
+        let path = temp_path("sigkill");
+        let mut child = Command::new(std::env::current_exe().unwrap())
+            .args([
+                "recorder::tests::crash_child",
+                "--exact",
+                "--ignored",
+                "--nocapture",
+            ])
+            .env(CRASH_ENV, &path)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let stdout = BufReader::new(child.stdout.take().unwrap());
+        let mut pushed = 0u64;
+        for line in stdout.lines() {
+            let Ok(line) = line else { break };
+            if let Some(n) = line.strip_prefix("pushed ") {
+                pushed = n.parse().unwrap();
+                if pushed >= 900 {
+                    break;
+                }
+            }
+        }
+        child.kill().unwrap(); // SIGKILL
+        child.wait().unwrap();
+        assert!(pushed >= 900, "child stopped early after {pushed} pairs");
+
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::remove_file(&path).ok();
+        assert!(
+            !matches!(mcap::Summary::read(&bytes), Ok(Some(_))),
+            "a killed writer cannot have written the summary"
+        );
+        let (messages, error) = read_messages(&bytes);
+        let (states, torques) = (messages[0].len() as u64, messages[1].len() as u64);
+        eprintln!(
+            "SIGKILL after >= {pushed} state/torque pairs: file {} bytes, {states} states and \
+             {torques} torques readable, lost <= {} pairs, stream ended with {error:?}",
+            bytes.len(),
+            pushed.saturating_sub(states),
+        );
+        assert_gap_free(&messages[0]);
+        // At most one flush interval (~250 pairs at 1 kHz) plus scheduling slack is lost.
+        assert!(
+            states + 400 > pushed,
+            "{states} of {pushed} states survived"
+        );
+        assert!(
+            torques + 400 > pushed,
+            "{torques} of {pushed} torques survived"
+        );
+        assert!(states <= pushed + 50);
     }
 
     #[test]

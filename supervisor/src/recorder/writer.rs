@@ -1,6 +1,8 @@
 //! The queue between the receive loop and the writer thread, and the writer thread: it drains
-//! the queue into `run.mcap`, closes a chunk at least every flush interval and writes the
-//! summary when told to stop.
+//! the queue into `run.mcap`, closes a chunk at least every flush interval, offers every message
+//! it wrote to a [`MessageSink`] if it was given one, and writes the summary when told to stop.
+//! What it is told ([`RecorderOptions`]), what it counted ([`RecorderStats`]) and how it fails
+//! ([`RecorderError`]) are defined here too.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -14,12 +16,11 @@ use crossbeam::queue::ArrayQueue;
 use ipc::os::clock::monotonic_ns;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{McapError, WriteOptions};
+use serde::Serialize;
 
 use super::fields::NullCount;
 use super::histogram::{TimingHistograms, SNAPSHOT_INTERVAL};
-use super::topics::{encode, Record, HISTOGRAM_TOPIC, TOPIC_TABLE};
-use super::{RecorderError, RecorderOptions, RecorderStats};
-use crate::live::LiveFeed;
+use super::topics::{encode, Record, HISTOGRAM_TOPIC, TOPICS, TOPIC_TABLE};
 
 /// Target uncompressed chunk size. Nominal traffic (2 kHz of ~400-byte messages) fills about
 /// 200 kB per 250 ms, so chunks are closed by the flush timer; size only closes them while the
@@ -29,6 +30,98 @@ const CHUNK_SIZE: u64 = 4 << 20;
 /// How long the writer thread sleeps when the queue is empty: short enough that the queue
 /// never fills at 2 kHz, long enough that an idle recorder costs nothing.
 const IDLE_SLEEP: Duration = Duration::from_millis(5);
+
+/// Where the writer thread also hands every message it wrote, bytes as written (the live
+/// server's feed, with `--live`). Called on the writer thread, after the file: an
+/// implementation must never block it.
+pub trait MessageSink: Send + std::fmt::Debug {
+    /// The message `bytes` of topic index `topic` (in the order of [`TOPICS`]), logged at
+    /// `log_time` (wall-clock ns).
+    fn offer(&mut self, topic: usize, bytes: &[u8], log_time: u64);
+
+    /// The writer thread has drained its queue for now: a batch of offers is complete.
+    fn flush(&mut self);
+}
+
+/// How to record.
+#[derive(Debug)]
+pub struct RecorderOptions {
+    /// Queue capacity in records; 65536 is about 30 s of nominal traffic, enough to ride out a
+    /// stalled disk.
+    pub capacity: usize,
+    /// Longest time a written record stays in an open chunk, i.e. the most a SIGKILL loses.
+    pub flush_interval: Duration,
+    /// Run configuration, written as the MCAP metadata record `config`.
+    pub metadata: BTreeMap<String, String>,
+    /// Where the writer thread also hands every message it writes.
+    pub sink: Option<Box<dyn MessageSink>>,
+}
+
+impl Default for RecorderOptions {
+    fn default() -> Self {
+        Self {
+            capacity: 65_536,
+            flush_interval: Duration::from_millis(250),
+            metadata: BTreeMap::new(),
+            sink: None,
+        }
+    }
+}
+
+/// What a finished recording holds.
+#[derive(Serialize, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RecorderStats {
+    /// Messages written per topic, in the order of [`TOPICS`].
+    pub recorded: [u64; TOPICS.len()],
+    /// Records refused by the recorder's `push` because the queue was full.
+    pub dropped: u64,
+    /// Size of the finished file.
+    pub bytes: u64,
+    /// Non-finite floats written as `null` (JSON has no NaN); expected to be 0.
+    pub nulls: u64,
+}
+
+impl RecorderStats {
+    /// Messages written on all topics.
+    pub fn recorded_total(&self) -> u64 {
+        self.recorded.iter().sum()
+    }
+}
+
+/// Why recording failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RecorderError {
+    /// A zero-capacity queue could never accept a record.
+    #[error("recorder queue capacity must be at least 1")]
+    ZeroCapacity,
+    /// The file could not be created.
+    #[error("cannot create {}: {source}", .path.display())]
+    Create {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Writing the MCAP failed (disk full, I/O error); records after the failure are lost.
+    #[error("cannot write MCAP {}: {source}", .path.display())]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: McapError,
+    },
+    /// The last buffered bytes could not be written when closing.
+    #[error("cannot close {}: {source}", .path.display())]
+    Close {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The OS refused a thread.
+    #[error("cannot start the MCAP writer thread: {0}")]
+    Spawn(#[source] std::io::Error),
+    /// A bug in the writer thread; the file has no summary.
+    #[error("the MCAP writer thread panicked")]
+    WriterPanicked,
+}
 
 /// A queued record with the monotonic time it was pushed (used for `/timing` and for samples
 /// that carry no publish stamp).
@@ -81,7 +174,7 @@ impl Shared {
 }
 
 /// The writer thread's side: the MCAP writer and its bookkeeping.
-pub(super) struct Sink {
+pub(super) struct McapWriter {
     writer: mcap::Writer<BufWriter<File>>,
     path: PathBuf,
     channels: [u16; TOPIC_TABLE.len()],
@@ -97,17 +190,17 @@ pub(super) struct Sink {
     /// `/timing/histogram`, from the recorded states and torques.
     histograms: TimingHistograms,
     last_snapshot: Instant,
-    /// The live server's intake (`--live`): every message written is offered to it too.
-    live: Option<LiveFeed>,
+    /// Every message written is offered to it too.
+    sink: Option<Box<dyn MessageSink>>,
 }
 
-impl Sink {
+impl McapWriter {
     /// Creates `path` and writes the header, schemas, channels and metadata, flushed at once so
     /// that even a run killed immediately leaves a readable file.
     pub(super) fn create(
         path: &Path,
         options: &RecorderOptions,
-        live: Option<LiveFeed>,
+        sink: Option<Box<dyn MessageSink>>,
     ) -> Result<Self, RecorderError> {
         let clock_offset_ns = clock_offset_ns();
         let file = File::create(path).map_err(|source| RecorderError::Create {
@@ -175,7 +268,7 @@ impl Sink {
             failed: None,
             histograms: TimingHistograms::default(),
             last_snapshot: Instant::now(),
-            live,
+            sink,
         })
     }
 
@@ -205,8 +298,8 @@ impl Sink {
                 self.write_histograms();
             }
             self.flush_if_due(flush_interval);
-            if let Some(live) = &mut self.live {
-                live.flush();
+            if let Some(sink) = &mut self.sink {
+                sink.flush();
             }
             if stopping {
                 break;
@@ -241,7 +334,7 @@ impl Sink {
         self.write_buf(HISTOGRAM_TOPIC, seq, monotonic_ns());
     }
 
-    /// Writes the message in `buf` to `topic`'s channel, and offers it to the live server.
+    /// Writes the message in `buf` to `topic`'s channel, and offers it to the sink.
     fn write_buf(&mut self, topic: usize, seq: u64, stamp_ns: u64) {
         let time = wall_ns(stamp_ns, self.clock_offset_ns);
         let header = MessageHeader {
@@ -258,9 +351,9 @@ impl Sink {
             }
             Err(e) => self.fail(e),
         }
-        // After the file: the recording never waits on a viewer (and the feed never blocks).
-        if let Some(live) = &mut self.live {
-            live.offer(topic, &self.buf, time);
+        // After the file: the recording never waits on the sink (which never blocks).
+        if let Some(sink) = &mut self.sink {
+            sink.offer(topic, &self.buf, time);
         }
     }
 
@@ -291,8 +384,8 @@ impl Sink {
     fn finish(mut self) -> Result<RecorderStats, RecorderError> {
         // The final distribution, whenever the last periodic snapshot was.
         self.write_histograms();
-        if let Some(live) = &mut self.live {
-            live.flush();
+        if let Some(sink) = &mut self.sink {
+            sink.flush();
         }
         let write_err = |source| RecorderError::Write {
             path: self.path.clone(),
@@ -344,49 +437,7 @@ fn wall_ns(monotonic_ns: u64, offset_ns: i64) -> u64 {
 
 #[cfg(test)]
 mod tests {
-    use std::io::{BufRead, BufReader, Write as _};
-    use std::process::{Command, Stdio};
-
-    use super::super::testing::{assert_gap_free, json, read_messages, state, temp_path, torque};
-    use super::super::{Recorder, RecorderOptions};
     use super::*;
-
-    #[test]
-    fn full_queue_drops_and_counts_instead_of_blocking() {
-        let path = temp_path("full");
-        let options = RecorderOptions {
-            capacity: 16,
-            ..Default::default()
-        };
-        let rec = Recorder::start(&path, options).unwrap();
-        let pushed = 100_000u64;
-        let mut refused = 0;
-        let started = Instant::now();
-        for seq in 0..pushed / 2 {
-            refused += u64::from(!rec.push(Record::State(state(seq))));
-            refused += u64::from(!rec.push(Record::Torque(torque(seq))));
-        }
-        let elapsed = started.elapsed();
-        assert!(refused > 0, "the writer kept up with a tight loop?");
-        assert_eq!(rec.dropped(), refused);
-        let stats = rec.finish().unwrap();
-        assert_eq!(stats.dropped, refused);
-        let samples = stats.recorded[0] + stats.recorded[1];
-        assert_eq!(samples + stats.dropped, pushed);
-        eprintln!(
-            "capacity 16: {pushed} pushes in {elapsed:?}, {refused} dropped, {samples} recorded"
-        );
-        // What was recorded is in order (seq increasing), just not gap-free.
-        let bytes = std::fs::read(&path).unwrap();
-        let (messages, error) = read_messages(&bytes);
-        assert!(error.is_none());
-        let seqs: Vec<u64> = messages[0]
-            .iter()
-            .map(|m| json(m)["seq"].as_u64().unwrap())
-            .collect();
-        assert!(seqs.windows(2).all(|w| w[0] < w[1]));
-        std::fs::remove_file(&path).ok();
-    }
 
     #[test]
     fn wall_time_is_the_monotonic_stamp_shifted_and_clamped() {
@@ -400,94 +451,5 @@ mod tests {
             (1_577_836_800..7_258_118_400).contains(&offset_s),
             "{offset_s}"
         );
-    }
-
-    const CRASH_ENV: &str = "CLMR_RECORDER_CRASH_FILE";
-
-    /// The child of `sigkill_loses_at_most_one_flush_interval`: records state/torque pairs at
-    /// 1 kHz with default options and reports its progress until it is killed.
-    #[test]
-    #[ignore = "run as a child process by sigkill_loses_at_most_one_flush_interval"]
-    fn crash_child() {
-        let Some(path) = std::env::var_os(CRASH_ENV) else {
-            return;
-        };
-        let rec = Recorder::start(Path::new(&path), RecorderOptions::default()).unwrap();
-        let mut out = std::io::stdout().lock();
-        let start = Instant::now();
-        for seq in 0..10_000u64 {
-            // Absolute deadlines: 1 kHz on average whatever the sleep overshoot.
-            let deadline = start + Duration::from_micros(1_000 * seq);
-            if let Some(wait) = deadline.checked_duration_since(Instant::now()) {
-                thread::sleep(wait);
-            }
-            rec.push(Record::State(state(seq)));
-            rec.push(Record::Torque(torque(seq)));
-            // A write error means the parent is gone: stop.
-            if seq % 10 == 9
-                && (writeln!(out, "pushed {}", seq + 1).is_err() || out.flush().is_err())
-            {
-                break;
-            }
-        }
-    }
-
-    /// A supervisor killed with SIGKILL leaves a file readable up to its last flush: at most
-    /// one flush interval (250 ms, ~250 state/torque pairs) is lost.
-    #[test]
-    fn sigkill_loses_at_most_one_flush_interval() {
-        let path = temp_path("sigkill");
-        let mut child = Command::new(std::env::current_exe().unwrap())
-            .args([
-                "recorder::writer::tests::crash_child",
-                "--exact",
-                "--ignored",
-                "--nocapture",
-            ])
-            .env(CRASH_ENV, &path)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
-        let stdout = BufReader::new(child.stdout.take().unwrap());
-        let mut pushed = 0u64;
-        for line in stdout.lines() {
-            let Ok(line) = line else { break };
-            if let Some(n) = line.strip_prefix("pushed ") {
-                pushed = n.parse().unwrap();
-                if pushed >= 900 {
-                    break;
-                }
-            }
-        }
-        child.kill().unwrap(); // SIGKILL
-        child.wait().unwrap();
-        assert!(pushed >= 900, "child stopped early after {pushed} pairs");
-
-        let bytes = std::fs::read(&path).unwrap();
-        std::fs::remove_file(&path).ok();
-        assert!(
-            !matches!(mcap::Summary::read(&bytes), Ok(Some(_))),
-            "a killed writer cannot have written the summary"
-        );
-        let (messages, error) = read_messages(&bytes);
-        let (states, torques) = (messages[0].len() as u64, messages[1].len() as u64);
-        eprintln!(
-            "SIGKILL after >= {pushed} state/torque pairs: file {} bytes, {states} states and \
-             {torques} torques readable, lost <= {} pairs, stream ended with {error:?}",
-            bytes.len(),
-            pushed.saturating_sub(states),
-        );
-        assert_gap_free(&messages[0]);
-        // At most one flush interval (~250 pairs at 1 kHz) plus scheduling slack is lost.
-        assert!(
-            states + 400 > pushed,
-            "{states} of {pushed} states survived"
-        );
-        assert!(
-            torques + 400 > pushed,
-            "{torques} of {pushed} torques survived"
-        );
-        assert!(states <= pushed + 50);
     }
 }

@@ -3,7 +3,7 @@
 use super::{RunInfo, SupervisorRunArgs};
 use crate::child_process::{process_command, ChildProcess, ProcessCommand};
 use crate::live::{LiveFeed, LiveServer};
-use crate::recorder::{Recorder, RecorderOptions};
+use crate::recorder::{MessageSink, Recorder, RecorderOptions};
 use anyhow::Context;
 use contract::report::RealtimeGranted;
 use contract::ResolvedRun;
@@ -226,7 +226,7 @@ fn start_recorder(
         &dir.join("run.mcap"),
         RecorderOptions {
             metadata,
-            live,
+            sink: live.map(|feed| Box::new(feed) as Box<dyn MessageSink>),
             ..Default::default()
         },
     )?)
