@@ -19,7 +19,8 @@ use contract::inputs::{resolve_scenario, COMMAND_LINE};
 use contract::report::FaultRecord;
 use contract::Status;
 use indicatif::{ProgressBar, ProgressStyle};
-use nix::sys::signal::{kill, sigaction, SaFlags, SigAction, SigHandler, SigSet, Signal};
+use ipc::os::signals::{count_termination_signals, termination_signals};
+use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;
 use output::run_directory;
 use output::run_folder::{self, McapCheck, RunFolderError, Trace};
@@ -29,7 +30,6 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
 #[derive(Debug, Clone, Args)]
@@ -287,14 +287,8 @@ pub struct SoakSummary {
 }
 
 /// SIGINT/SIGTERM received: the first lets the run in progress finish, the second stops it.
-static SIGNALS: AtomicU32 = AtomicU32::new(0);
-
-extern "C" fn on_signal(_: std::ffi::c_int) {
-    SIGNALS.fetch_add(1, Ordering::SeqCst);
-}
-
 fn interrupted() -> bool {
-    SIGNALS.load(Ordering::SeqCst) > 0
+    termination_signals() > 0
 }
 
 pub fn run(args: &SoakArgs) -> anyhow::Result<i32> {
@@ -331,18 +325,8 @@ pub fn run(args: &SoakArgs) -> anyhow::Result<i32> {
     let soak_dir = run_directory(args.out.as_deref(), "soak")?;
     let exe = std::env::current_exe().context("cannot find the supervisor executable")?;
     // SIGINT/SIGTERM: finish the run in progress (a second one stops it), write the summary.
-    // SA_RESTART, as signal(3) sets it: system calls the signal interrupts resume.
-    let action = SigAction::new(
-        SigHandler::Handler(on_signal),
-        SaFlags::SA_RESTART,
-        SigSet::empty(),
-    );
-    for signal in [Signal::SIGINT, Signal::SIGTERM] {
-        // SAFETY: `on_signal` only increments an atomic, which is async-signal-safe; the handlers
-        // it replaces are the default ones, which nothing in this process relies on.
-        unsafe { sigaction(signal, &action) }
-            .with_context(|| format!("cannot install the {signal} handler"))?;
-    }
+    // The soak opens no iceoryx2 node, so the signals are counted by a handler of its own.
+    count_termination_signals()?;
 
     let budget = Duration::from_secs_f64(args.minutes * 60.0);
     let progress = ProgressBar::new(budget.as_secs_f64().ceil() as u64);
@@ -466,7 +450,7 @@ fn soak_run(
                 eprintln!("soak: interrupted; finishing run {index} (interrupt again to stop it)")
             });
         }
-        if SIGNALS.load(Ordering::SeqCst) > 1 && !forwarded {
+        if termination_signals() > 1 && !forwarded {
             forwarded = true;
             let _ = kill(Pid::from_raw(child.id() as i32), Signal::SIGTERM);
         }
