@@ -16,8 +16,8 @@ use std::time::{Duration, Instant};
 pub struct ProcessCommand {
     pub program: PathBuf,
     pub args: Vec<String>,
-    /// The argv[0] it sees: the role for our processes (so `ps` shows it), the program as
-    /// given for a user's (an interpreter finds its installation through argv[0]).
+    /// The `argv[0]` it sees: the role for our processes (so `ps` shows it), the program as
+    /// given for a user's (an interpreter finds its installation through `argv[0]`).
     pub arg0: Option<String>,
     pub env: Vec<(&'static str, String)>,
 }

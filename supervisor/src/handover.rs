@@ -4,91 +4,24 @@
 //! of its next cycle and answers with a GainSetApplied or GainSetRefused event, which this
 //! command waits for and prints.
 
-use crate::run::read_run_info;
 use anyhow::Context;
-use clap::Args;
 use contract::gains::RefusedGainSet;
-use contract::{ConfigError, GainFile, GainSet};
 use ipc::{self, Inlet, Outlet, Role, RunId, Topic};
-use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 use wire::{EventSample, GainSample, GainSource};
 
-#[derive(Debug, Clone, Args)]
-pub struct GainsArgs {
-    /// The run folder printed by `supervisor run`, or its run id.
-    #[arg(long)]
-    pub run: String,
-    /// k1,k2,t1,t2
-    #[arg(long, conflicts_with = "gains_file")]
-    pub gains: Option<String>,
-    /// A gain file (e.g. from `tuner gwo`).
-    #[arg(long)]
-    pub gains_file: Option<PathBuf>,
-    /// Apply as is, without re-initialising the integral (σ may jump).
-    #[arg(long)]
-    pub no_bumpless: bool,
-    /// Send without checking here first (to exercise the controller's own refusal).
-    #[arg(long, hide = true)]
-    pub unchecked: bool,
-    /// How long to wait for the controller's answer (ms).
-    #[arg(long, default_value_t = 3000)]
-    pub timeout_ms: u64,
-}
-
-fn raw_list(text: &str) -> Result<[f64; 4], ConfigError> {
-    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    if parts.len() != 4 {
-        return Err(ConfigError::new(
-            "command line",
-            "--gains",
-            "expected k1,k2,t1,t2",
-        ));
-    }
-    let mut out = [0.0; 4];
-    for (i, p) in parts.iter().enumerate() {
-        out[i] = p.parse().map_err(|_| {
-            ConfigError::new(
-                "command line",
-                format!("--gains {}", ["k1", "k2", "t1", "t2"][i]),
-                format!("`{p}` is not a number"),
-            )
-        })?;
-    }
-    Ok(out)
-}
-
-fn gains_from(args: &GainsArgs) -> Result<[f64; 4], ConfigError> {
-    match (&args.gains, &args.gains_file) {
-        (Some(list), _) if args.unchecked => raw_list(list),
-        (Some(list), _) => GainSet::parse_list(list)
-            .map(|g| g.to_array())
-            .map_err(|e| {
-                ConfigError::new("command line", format!("--gains {}", e.field), e.reason)
-            }),
-        (None, Some(path)) => GainFile::load(path).map(|f| f.gains().to_array()),
-        (None, None) => Err(ConfigError::new(
-            "command line",
-            "--gains",
-            "give --gains k1,k2,t1,t2 or --gains-file FILE",
-        )),
-    }
-}
-
-fn run_id_of(run: &str) -> anyhow::Result<RunId> {
-    let path = Path::new(run);
-    if path.is_dir() {
-        let info = read_run_info(path)?;
-        return Ok(RunId::new(&info.run_id)?);
-    }
-    RunId::new(run).map_err(|e| {
-        ConfigError::new(
-            "command line",
-            "--run",
-            format!("`{run}` is neither a run folder nor a run id: {e}"),
-        )
-        .into()
-    })
+/// A gain set to hand over, and to which stack.
+#[derive(Debug, Clone)]
+pub struct GainsRequest {
+    /// The run whose controller gets the set.
+    pub run_id: RunId,
+    /// k1, k2, t1, t2: checked for the limits every law shares, unless the request is to
+    /// exercise the controller's own refusal.
+    pub gains: [f64; 4],
+    /// Re-initialise the integral so that σ does not jump.
+    pub bumpless: bool,
+    /// How long to wait for the controller's answer.
+    pub timeout: Duration,
 }
 
 /// The message and exit code of the controller's answer to gain set `id`, if `e` is it. A
@@ -104,22 +37,23 @@ fn answer_to(e: &EventSample, id: u64) -> Option<(String, i32)> {
 /// host stall (175 ms).
 const RECORD_GRACE: Duration = Duration::from_millis(250);
 
-pub fn run(args: &GainsArgs) -> anyhow::Result<i32> {
-    let gains = gains_from(args)?;
-    let run_id = run_id_of(&args.run)?;
-    let node = ipc::create_node(&run_id, Role::Supervisor)?;
-    let events: Inlet<EventSample> = Inlet::open(&node, &run_id, Topic::Events, Role::Supervisor)?;
-    let outlet: Outlet<GainSample> = Outlet::open(&node, &run_id, Topic::Gains, Role::Supervisor)?;
+/// Sends the set and prints the controller's answer; the exit code is 0 if it applied the set,
+/// 2 if it refused it.
+pub fn run(request: &GainsRequest) -> anyhow::Result<i32> {
+    let run_id = &request.run_id;
+    let node = ipc::create_node(run_id, Role::Supervisor)?;
+    let events: Inlet<EventSample> = Inlet::open(&node, run_id, Topic::Events, Role::Supervisor)?;
+    let outlet: Outlet<GainSample> = Outlet::open(&node, run_id, Topic::Gains, Role::Supervisor)?;
     let sent = outlet
         .send(GainSample {
-            gains,
-            bumpless: (!args.no_bumpless) as u32,
+            gains: request.gains,
+            bumpless: request.bumpless as u32,
             source: GainSource::FileOrCli as u32,
             state_seq: GainSample::NOT_FROM_STATE,
             ..Default::default()
         })
         .context("sending the gain set")?;
-    let deadline = Instant::now() + Duration::from_millis(args.timeout_ms);
+    let deadline = Instant::now() + request.timeout;
     while Instant::now() < deadline {
         let mut answer = None;
         events.drain(|e| {
@@ -142,13 +76,14 @@ pub fn run(args: &GainsArgs) -> anyhow::Result<i32> {
     }
     anyhow::bail!(
         "no answer from the controller of run {run_id} within {} ms (is the run still going?)",
-        args.timeout_ms
+        request.timeout.as_millis()
     )
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use contract::GainSet;
     use controller::{validate_gains, LawKind};
     use wire::Event;
 

@@ -1,5 +1,8 @@
 //! The `supervisor` command line.
 
+use crate::args::gains::GainsArgs;
+use crate::args::run::SupervisorRunArgs;
+use crate::args::soak::SoakArgs;
 use crate::processes::{ControllerFlags, PlantFlags};
 use clap::{Parser, Subcommand};
 
@@ -17,12 +20,12 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Launch plant and controller, run a scenario, record run.mcap and write the run folder.
-    Run(supervisor_core::run::SupervisorRunArgs),
+    Run(SupervisorRunArgs),
     /// Fault cycles for N minutes: run after run with random (seeded) fault plans, every run
     /// checked for completion, lost samples, NaN, and detection and recovery of every fault.
-    Soak(supervisor_core::soak::SoakArgs),
+    Soak(SoakArgs),
     /// Hand a gain set to a running stack (bumpless by default).
-    Gains(supervisor_core::handover::GainsArgs),
+    Gains(GainsArgs),
     /// The plant process (what `run` starts).
     #[command(hide = true)]
     Plant(PlantFlags),
@@ -33,9 +36,9 @@ pub enum Command {
 
 pub fn run(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {
-        Command::Run(args) => supervisor_core::run::run(&args),
-        Command::Soak(args) => supervisor_core::soak::run(&args),
-        Command::Gains(args) => supervisor_core::handover::run(&args),
+        Command::Run(args) => supervisor_core::run::run(args.plan()?),
+        Command::Soak(args) => supervisor_core::soak::run(&args.plan()?),
+        Command::Gains(args) => supervisor_core::handover::run(&args.request()?),
         Command::Plant(flags) => plant_process::run(&flags.into()),
         Command::Controller(flags) => controller_process::run(&flags.into()),
     }
@@ -121,10 +124,7 @@ mod tests {
             }
         };
         let live = parse(&["--live", "--fixed"]).unwrap();
-        assert_eq!(
-            live.live.as_deref(),
-            Some(supervisor_core::live::DEFAULT_ADDR)
-        );
+        assert_eq!(live.live.as_deref(), Some(crate::args::live::DEFAULT_ADDR));
         let live = parse(&["--live", "0.0.0.0:9000", "--live-rate", "50"]).unwrap();
         assert_eq!(
             (live.live.as_deref(), live.live_rate),

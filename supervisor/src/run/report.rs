@@ -4,16 +4,19 @@ use super::collector::Collector;
 use super::shutdown::Counts;
 use super::stack::Stack;
 use super::watch::{WatchEnd, PLANT_SILENCE_LIMIT};
-use super::SupervisorRunArgs;
 use anyhow::Context;
 use contract::report::PageFaults;
 use contract::{Outcome, Report, Status};
 use output::plots::{write_latency_histogram, LatencySeries};
 use output::{print_faults, print_summary, write_run, OutputOptions};
+use plant_process::Mode;
 use std::path::Path;
 
+/// The run folder's files and the summary of a run in `mode`; `outputs` says which of the
+/// optional files.
 pub fn write_report(
-    args: &SupervisorRunArgs,
+    mode: Mode,
+    outputs: OutputOptions,
     stack: &Stack,
     collector: Collector,
     end: &WatchEnd,
@@ -26,7 +29,7 @@ pub fn write_report(
         scenario: scenario.name.clone(),
         law: resolved.law.name().to_string(),
         scheduler: collector.scheduling.schedule().name().to_string(),
-        mode: args.mode.name().to_string(),
+        mode: mode.name().to_string(),
         dt_s: scenario.dt_s,
         duration_s: scenario.duration_s,
         cycles: rows.len() as u64,
@@ -40,16 +43,8 @@ pub fn write_report(
         faults: collector.faults.records(),
         gain_sets: collector.scheduling.gain_sets().to_vec(),
     };
-    let files = write_run(
-        &stack.dir,
-        &report,
-        &rows,
-        OutputOptions {
-            trace: !args.no_trace,
-            plots: !args.no_plots,
-        },
-    )?;
-    if !args.no_plots {
+    let files = write_run(&stack.dir, &report, &rows, outputs)?;
+    if outputs.plots {
         write_latency_plot(&collector, &stack.dir.join("latency.png"))?;
     }
     print_summary(&report);

@@ -1,6 +1,8 @@
-//! Step 1: the run folder, the recorder, the children and the start-up handshake.
+//! Step 1: the stack launched: the run folder, the recorder, the live server, the children and
+//! the start-up handshake.
 
-use super::{RunInfo, SupervisorRunArgs};
+use super::plan::{ControllerProgram, StackPlan};
+use super::run_info::RunInfo;
 use crate::child_process::{process_command, ChildProcess, ProcessCommand};
 use crate::live::{LiveFeed, LiveServer};
 use crate::recorder::{MessageSink, Recorder, RecorderOptions};
@@ -43,17 +45,16 @@ pub struct Children {
     pub info_path: PathBuf,
 }
 
+/// Starts the stack of `plan` for the run `resolved` with the gain schedule `schedule`.
 pub fn launch(
-    args: &SupervisorRunArgs,
+    plan: &StackPlan,
     resolved: &ResolvedRun,
     schedule: &GainSchedule,
 ) -> anyhow::Result<Stack> {
-    // Before anything is created: a bad controller command, a bad address or a port in use is
-    // bad input (exit 2).
-    let foreign_controller = args.controller.argv()?;
-    let (live, live_feed) = match args.live.resolve()? {
+    // Before anything is created: a live port in use is bad input (exit 2).
+    let (live, live_feed) = match &plan.live {
         Some(options) => {
-            let (server, feed) = LiveServer::start(&options)?;
+            let (server, feed) = LiveServer::start(options)?;
             eprintln!(
                 "live: ws://{} (in Foxglove: Open connection)",
                 server.addr()
@@ -64,7 +65,7 @@ pub fn launch(
     };
     let run_id = RunId::generate();
     let dir = run_directory(
-        args.out.as_deref(),
+        plan.out.as_deref(),
         &format!("run-{}", resolved.scenario.name),
     )?;
     // The children read the whole scenario, fault plan included, from the run folder.
@@ -79,16 +80,14 @@ pub fn launch(
     let child_cpu = std::thread::available_parallelism()
         .map(|n| n.get() - 1)
         .unwrap_or(0);
-    let granted = if args.rt {
+    let granted = if plan.rt {
         ipc::os::realtime::request_realtime(40, Some(0))
     } else {
         RealtimeGranted::default()
     };
-    let recorder = if args.no_mcap {
-        None
-    } else {
+    let recorder = if plan.mcap {
         Some(start_recorder(
-            args,
+            plan,
             resolved,
             schedule,
             &run_id,
@@ -96,28 +95,30 @@ pub fn launch(
             &dir,
             live_feed,
         )?)
+    } else {
+        None
     };
 
     let scenario_arg = scenario_path.display().to_string();
-    let cpu = args.rt.then_some(child_cpu);
+    let cpu = plan.rt.then_some(child_cpu);
     let process = |rt_priority| ProcessOptions {
-        rt: args.rt,
+        rt: plan.rt,
         rt_priority,
         cpu,
         supervisor_pid: Some(std::process::id() as i32),
     };
-    let controller_args = ControllerConfig {
+    let controller_config = ControllerConfig {
         law: resolved.law,
         gains: resolved.gains.to_list(),
         await_scheduled_gains: matches!(schedule, GainSchedule::Fuzzy(_))
-            && args.mode == Mode::Lockstep,
+            && plan.mode == Mode::Lockstep,
         process: process(ControllerConfig::DEFAULT_RT_PRIORITY),
         ..ControllerConfig::for_run(&run_id.to_string(), &scenario_arg)
     };
-    let plant_args = PlantConfig {
-        mode: args.mode,
-        spin_us: args.spin_us,
-        failsafe_after: args.failsafe_after,
+    let plant_config = PlantConfig {
+        mode: plan.mode,
+        spin_us: plan.spin_us,
+        failsafe_after: plan.failsafe_after,
         process: process(PlantConfig::DEFAULT_RT_PRIORITY),
         ..PlantConfig::for_run(&run_id.to_string(), &scenario_arg)
     };
@@ -126,21 +127,21 @@ pub fn launch(
     let environment = ControllerEnvironment {
         run_id: run_id.clone(),
         scenario: scenario_arg.clone(),
-        mode: args.mode.name(),
+        mode: plan.mode.name(),
         dt_s: resolved.scenario.dt_s,
         law: resolved.law,
         gains: resolved.gains,
-        await_scheduled_gains: controller_args.await_scheduled_gains,
-        rt: controller_args.process.rt,
-        rt_priority: controller_args.process.rt_priority,
-        cpu: controller_args.process.cpu,
+        await_scheduled_gains: controller_config.await_scheduled_gains,
+        rt: controller_config.process.rt,
+        rt_priority: controller_config.process.rt_priority,
+        cpu: controller_config.process.cpu,
     };
-    let controller_command = match &foreign_controller {
-        None => process_command("controller", controller_args.to_args())?,
-        Some(argv) => ProcessCommand::foreign(argv)?,
+    let controller_command = match &plan.controller {
+        ControllerProgram::Ours => process_command("controller", controller_config.to_args())?,
+        ControllerProgram::Foreign { argv, .. } => ProcessCommand::foreign(argv)?,
     }
     .with_env(environment.vars());
-    let plant_command = process_command("plant", plant_args.to_args())?;
+    let plant_command = process_command("plant", plant_config.to_args())?;
 
     let mut controller = ChildProcess::spawn("controller", &controller_command)?;
     // The controller's ports first: iceoryx2 notifies listeners in the order they connected,
@@ -167,15 +168,15 @@ pub fn launch(
         plant_pid: plant.pid(),
         controller_pid: controller.pid(),
         scenario: resolved.scenario.name.clone(),
-        mode: args.mode.name().to_string(),
+        mode: plan.mode.name().to_string(),
         law: resolved.law.name().to_string(),
-        controller_cmd: args.controller.controller_cmd.clone(),
+        controller_cmd: plan.controller.command().map(str::to_string),
     };
     info.write(&dir.join("run.json"))?;
     eprintln!(
         "run {} ({} mode): {}",
         run_id,
-        args.mode.name(),
+        plan.mode.name(),
         dir.display()
     );
     Ok(Stack {
@@ -198,7 +199,7 @@ pub fn launch(
 
 /// run.mcap, its metadata saying what ran.
 fn start_recorder(
-    args: &SupervisorRunArgs,
+    plan: &StackPlan,
     resolved: &ResolvedRun,
     schedule: &GainSchedule,
     run_id: &RunId,
@@ -212,14 +213,11 @@ fn start_recorder(
         ("law".to_string(), resolved.law.name().to_string()),
         ("gains".to_string(), resolved.gains.to_string()),
         ("gain_source".to_string(), resolved.gain_source.clone()),
-        ("mode".to_string(), args.mode.name().to_string()),
+        ("mode".to_string(), plan.mode.name().to_string()),
         ("scheduler".to_string(), schedule.name().to_string()),
         (
             "controller".to_string(),
-            args.controller
-                .controller_cmd
-                .clone()
-                .unwrap_or_else(|| "clmr".to_string()),
+            plan.controller.command().unwrap_or("clmr").to_string(),
         ),
     ]);
     Ok(Recorder::start(

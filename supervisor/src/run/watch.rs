@@ -3,8 +3,8 @@
 
 use super::collector::Collector;
 use super::fault_tracking::ProcessFault;
+use super::plan::RestartPolicy;
 use super::stack::{Children, Stack};
-use super::SupervisorRunArgs;
 use crate::child_process::ChildProcess;
 use crate::recorder::Record;
 use contract::faults::Fault;
@@ -36,16 +36,8 @@ pub struct WatchPolicy {
     pub faults: Vec<Fault>,
 }
 
-/// How the supervisor restarts a controller that died mid-run.
-#[derive(Debug, Clone, Copy)]
-pub struct RestartPolicy {
-    pub max_restarts: u32,
-    /// Wait before the first restart; doubled for each further one.
-    pub backoff: Duration,
-}
-
 impl WatchPolicy {
-    pub fn new(args: &SupervisorRunArgs, resolved: &ResolvedRun, schedule: &GainSchedule) -> Self {
+    pub fn new(restart: RestartPolicy, resolved: &ResolvedRun, schedule: &GainSchedule) -> Self {
         // The plant takes the physics faults from the scenario it is given; these are the ones
         // the supervisor injects with signals.
         let faults = resolved
@@ -57,10 +49,7 @@ impl WatchPolicy {
             .collect();
         Self {
             wake_per_state: matches!(schedule, GainSchedule::Fuzzy(_)),
-            restart: RestartPolicy {
-                max_restarts: args.max_restarts,
-                backoff: Duration::from_millis(args.restart_backoff_ms),
-            },
+            restart,
             faults,
         }
     }

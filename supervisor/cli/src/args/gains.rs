@@ -1,0 +1,102 @@
+//! `supervisor gains`: its flags, resolved into a [`GainsRequest`].
+
+use clap::Args;
+use contract::{ConfigError, GainFile, GainSet, COMMAND_LINE};
+use ipc::RunId;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+use supervisor_core::handover::GainsRequest;
+use supervisor_core::run::read_run_info;
+
+#[derive(Debug, Clone, Args)]
+pub struct GainsArgs {
+    /// The run folder printed by `supervisor run`, or its run id.
+    #[arg(long)]
+    pub run: String,
+    /// k1,k2,t1,t2
+    #[arg(long, conflicts_with = "gains_file")]
+    pub gains: Option<String>,
+    /// A gain file (e.g. from `tuner gwo`).
+    #[arg(long)]
+    pub gains_file: Option<PathBuf>,
+    /// Apply as is, without re-initialising the integral (σ may jump).
+    #[arg(long)]
+    pub no_bumpless: bool,
+    /// Send without checking here first (to exercise the controller's own refusal).
+    #[arg(long, hide = true)]
+    pub unchecked: bool,
+    /// How long to wait for the controller's answer (ms).
+    #[arg(long, default_value_t = 3000)]
+    pub timeout_ms: u64,
+}
+
+impl GainsArgs {
+    /// The gain set first, then the run: a bad set is refused before any run is looked up.
+    pub fn request(&self) -> anyhow::Result<GainsRequest> {
+        let gains = self.gain_list()?;
+        let run_id = run_id_of(&self.run)?;
+        Ok(GainsRequest {
+            run_id,
+            gains,
+            bumpless: !self.no_bumpless,
+            timeout: Duration::from_millis(self.timeout_ms),
+        })
+    }
+
+    fn gain_list(&self) -> Result<[f64; 4], ConfigError> {
+        match (&self.gains, &self.gains_file) {
+            (Some(list), _) if self.unchecked => raw_list(list),
+            (Some(list), _) => GainSet::parse_list(list)
+                .map(|g| g.to_array())
+                .map_err(|e| {
+                    ConfigError::new(COMMAND_LINE, format!("--gains {}", e.field), e.reason)
+                }),
+            (None, Some(path)) => GainFile::load(path).map(|f| f.gains().to_array()),
+            (None, None) => Err(ConfigError::new(
+                COMMAND_LINE,
+                "--gains",
+                "give --gains k1,k2,t1,t2 or --gains-file FILE",
+            )),
+        }
+    }
+}
+
+/// `--gains` with `--unchecked`: four numbers, whatever their values.
+fn raw_list(text: &str) -> Result<[f64; 4], ConfigError> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != 4 {
+        return Err(ConfigError::new(
+            COMMAND_LINE,
+            "--gains",
+            "expected k1,k2,t1,t2",
+        ));
+    }
+    let mut out = [0.0; 4];
+    for (i, p) in parts.iter().enumerate() {
+        out[i] = p.parse().map_err(|_| {
+            ConfigError::new(
+                COMMAND_LINE,
+                format!("--gains {}", ["k1", "k2", "t1", "t2"][i]),
+                format!("`{p}` is not a number"),
+            )
+        })?;
+    }
+    Ok(out)
+}
+
+/// `--run`: a run folder (its run.json names the run) or a run id.
+fn run_id_of(run: &str) -> anyhow::Result<RunId> {
+    let path = Path::new(run);
+    if path.is_dir() {
+        let info = read_run_info(path)?;
+        return Ok(RunId::new(&info.run_id)?);
+    }
+    RunId::new(run).map_err(|e| {
+        ConfigError::new(
+            COMMAND_LINE,
+            "--run",
+            format!("`{run}` is neither a run folder nor a run id: {e}"),
+        )
+        .into()
+    })
+}
