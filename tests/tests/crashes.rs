@@ -1,9 +1,7 @@
 //! Crashes of the stack's own processes: nothing that was recorded is lost, nothing is left
 //! running, and the next run starts without manual cleanup.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime};
 
@@ -33,6 +31,7 @@ fn monotonic_ns() -> u64 {
 
 #[test]
 fn sigkill_of_the_supervisor_stops_the_children_and_keeps_the_recording_up_to_its_last_flush() {
+    let _machine = shared_machine();
     let (_tmp, dir, mut sup) = start_stack("kill-supervisor", "10");
     std::thread::sleep(Duration::from_millis(1500));
     let (plant, controller) = (pid_of(&dir, "plant_pid"), pid_of(&dir, "controller_pid"));
@@ -109,12 +108,10 @@ fn files_of_run(run_id: &str) -> Vec<PathBuf> {
 
 #[test]
 fn after_sigkill_of_every_process_the_next_run_starts_without_cleanup() {
+    let _machine = shared_machine();
     let (_tmp, dir, mut sup) = start_stack("kill-all", "10");
     std::thread::sleep(Duration::from_millis(800));
-    let killed_run = run_info(&dir)["run_id"]
-        .as_str()
-        .expect("run.json run_id")
-        .to_owned();
+    let killed_run = run_id(&dir);
     for pid in ["controller_pid", "plant_pid", "supervisor_pid"].map(|who| pid_of(&dir, who)) {
         // SAFETY: pids of our own stack.
         unsafe { libc::kill(pid as i32, libc::SIGKILL) };
@@ -236,6 +233,7 @@ fn kill_controller_after(delay: Duration, name: &str) -> KillRun {
 
 #[test]
 fn sigkill_of_the_controller_at_random_times_in_ten_runs_always_recovers() {
+    let _machine = shared_machine();
     use rand::{Rng, SeedableRng};
     let seed = std::env::var("CLMR_TEST_SEED")
         .ok()
@@ -279,6 +277,7 @@ fn sigkill_of_the_controller_at_random_times_in_ten_runs_always_recovers() {
 
 #[test]
 fn a_fault_plan_kills_and_hangs_the_controller_and_the_stack_recovers_from_both() {
+    let _machine = shared_machine();
     let (_tmp, dir, out) = run_with_fault_plan(
         "[[fault]]\nat_s = 2.5\nkind = \"hang-controller\"\nduration_s = 0.05\n\n[[fault]]\nat_s = 1.0\nkind = \"kill-controller\"\n",
         "4",
@@ -319,6 +318,7 @@ fn a_fault_plan_kills_and_hangs_the_controller_and_the_stack_recovers_from_both(
 
 #[test]
 fn a_bad_fault_plan_is_refused_before_anything_starts() {
+    let _machine = shared_machine();
     let tmp = tempfile::tempdir().unwrap();
     let plan = tmp.path().join("faults.toml");
     std::fs::write(
@@ -348,6 +348,7 @@ fn a_bad_fault_plan_is_refused_before_anything_starts() {
 
 #[test]
 fn a_killed_plant_ends_the_run_aborted_with_everything_up_to_it_kept() {
+    let _machine = shared_machine();
     let (_tmp, dir, out) =
         run_with_fault_plan("[[fault]]\nat_s = 1.0\nkind = \"kill-plant\"\n", "3");
     assert_eq!(out.status.code(), Some(1), "{}", text(&out));

@@ -3,9 +3,7 @@
 //! controller and the controller gain sets only from the supervisor, so the run goes on as if
 //! the stranger were not there, and every one of its samples is counted.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use std::process::Stdio;
 use std::time::Duration;
 
@@ -34,12 +32,9 @@ fn slalom_run(
         if mode == "realtime" {
             std::thread::sleep(Duration::from_millis(1000));
         }
-        let run_id = run_info(&dir)["run_id"]
-            .as_str()
-            .expect("run.json has run_id")
-            .to_string();
+        let id = run_id(&dir);
         let out = command("hostile_publisher")
-            .args(["--run-id", &run_id, "--kind", kind, "--seconds", "2"])
+            .args(["--run-id", &id, "--kind", kind, "--seconds", "2"])
             .stdin(Stdio::null())
             .output()
             .expect("hostile publisher runs");
@@ -49,13 +44,6 @@ fn slalom_run(
     let status = wait_with_timeout(&mut sup, Duration::from_secs(40));
     assert!(status.success(), "supervisor: {status}");
     (report(&dir), sent, dir, tmp)
-}
-
-/// Two runs at once would disturb each other's timing.
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 /// IAE of `column` (e_v or e_psi_dot) from `from_s` on, from trace.csv. A realtime run's IAE
@@ -74,7 +62,8 @@ fn iae_from(dir: &std::path::Path, column: &str, from_s: f64) -> f64 {
 
 #[test]
 fn a_stray_publisher_changes_nothing_and_every_sample_it_sends_is_counted() {
-    let _one_at_a_time = serial();
+    // Compares its run with the stranger to one without: alone on the machine.
+    let _machine = whole_machine();
     // The host stalls this VM now and then (80-175 ms, hundreds of missed deadlines even with
     // --rt), which moves the steady-state IAE of both runs by tens of percent: such a sitting
     // says nothing about the stranger, so the pair is run again, up to three times.
@@ -220,7 +209,7 @@ fn a_stray_publisher_changes_nothing_and_every_sample_it_sends_is_counted() {
 /// state released the plant with the stranger's torque.
 #[test]
 fn in_lockstep_a_stray_publisher_leaves_the_trace_bit_for_bit_as_it_was() {
-    let _one_at_a_time = serial();
+    let _machine = shared_machine();
     let (clean, _, clean_dir, _t1) = slalom_run("lockstep-clean", "lockstep", None);
     let (r, sent, dir, _t2) = slalom_run("lockstep-hostile", "lockstep", Some("all"));
     let sent = sent.unwrap();

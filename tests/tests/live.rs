@@ -2,24 +2,17 @@
 //! protocol (subprotocol `foxglove.sdk.v1`) to the real supervisor, against the run.mcap of the
 //! same run.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{json, Value};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Child;
-use std::sync::Mutex;
 use std::time::{Duration, Instant};
 use tokio::net::{TcpSocket, TcpStream};
 use tokio_tungstenite::tungstenite::client::IntoClientRequest;
 use tokio_tungstenite::tungstenite::Message;
 use tokio_tungstenite::{MaybeTlsStream, WebSocketStream};
-
-/// The stacks of this file one at a time: the deadline misses of one run are compared with
-/// another's, which a third stack on the same two cores would blur.
-static ONE_STACK_AT_A_TIME: Mutex<()> = Mutex::new(());
 
 const SUBPROTOCOL: &str = "foxglove.sdk.v1";
 
@@ -177,9 +170,7 @@ fn recorded_state_seqs(dir: &Path) -> Vec<u64> {
 
 #[test]
 fn a_foxglove_client_gets_the_states_of_a_live_run_gap_free_and_valid() {
-    let _one = ONE_STACK_AT_A_TIME
-        .lock()
-        .unwrap_or_else(|e| e.into_inner());
+    let _machine = shared_machine();
     let (_tmp, dir) = out_dir("live-client");
     let port = free_port();
     let addr = format!("127.0.0.1:{port}");
@@ -293,9 +284,8 @@ fn a_foxglove_client_gets_the_states_of_a_live_run_gap_free_and_valid() {
 
 #[test]
 fn a_client_that_stops_reading_costs_the_run_nothing_and_its_drops_are_counted() {
-    let _one = ONE_STACK_AT_A_TIME
-        .lock()
-        .unwrap_or_else(|e| e.into_inner());
+    // Compares two of its runs' deadline misses: alone on the machine.
+    let _machine = whole_machine();
     let misses = |r: &Value| r["timing"]["deadline_misses"].as_u64().unwrap();
     // The same run without a viewer, for the deadline misses of this machine now. A host stall
     // in one of the pair and not the other says nothing about the client: such a sitting is run
@@ -372,6 +362,7 @@ fn a_client_that_stops_reading_costs_the_run_nothing_and_its_drops_are_counted()
 
 #[test]
 fn bad_live_flags_exit_2_naming_the_flag() {
+    let _machine = shared_machine();
     let (_tmp, dir) = out_dir("live-bad");
     let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let taken_addr = taken.local_addr().unwrap().to_string();
@@ -407,9 +398,7 @@ fn bad_live_flags_exit_2_naming_the_flag() {
 
 #[test]
 fn live_runs_in_lockstep_with_a_fault_plan_and_puts_each_fault_on_faults() {
-    let _one = ONE_STACK_AT_A_TIME
-        .lock()
-        .unwrap_or_else(|e| e.into_inner());
+    let _machine = shared_machine();
     let (tmp, dir) = out_dir("live-lockstep");
     let plan = tmp.path().join("kill.toml");
     std::fs::write(&plan, "[[fault]]\nat_s = 1.0\nkind = \"kill-controller\"\n").unwrap();

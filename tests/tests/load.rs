@@ -1,23 +1,14 @@
 //! The stack under load: one CPU hog per core, started and ended by the test itself.
 //!
-//! Its own test binary (cargo runs test binaries one after another, so the hogs never share the
-//! machine with another binary's timing tests), and its tests one at a time ([`SERIAL`]).
-//! Each hog is a bash busy loop that ends itself after [`HOG_LIFETIME_S`] even if this process
-//! dies; [`CpuHogs`] ends each by its pid (kill, then wait) when dropped, a failed test included.
+//! Each test holds the whole machine ([`whole_machine`]) while its hogs run, so they never
+//! share it with another test's stack. Each hog is a bash busy loop that ends itself after
+//! [`HOG_LIFETIME_S`] even if this process dies; [`CpuHogs`] ends each by its pid (kill, then
+//! wait) when dropped, a failed test included.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
-use std::sync::Mutex;
 use std::time::Duration;
-
-static SERIAL: Mutex<()> = Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
 
 /// The longest a hog lives, whatever becomes of the test (bash's `$SECONDS`: no fork per turn).
 const HOG_LIFETIME_S: u32 = 90;
@@ -94,7 +85,7 @@ fn lateness_p99_us(dir: &Path) -> f64 {
 
 #[test]
 fn with_rt_a_loaded_run_wakes_within_three_times_the_idle_p99() {
-    let _serial = serial();
+    let _machine = whole_machine();
     if !is_root() {
         eprintln!("skipped: --rt needs root for SCHED_FIFO and mlockall (CI runs as root)");
         return;
@@ -132,7 +123,7 @@ fn with_rt_a_loaded_run_wakes_within_three_times_the_idle_p99() {
 
 #[test]
 fn without_rt_a_loaded_run_completes_counts_its_misses_and_records_everything() {
-    let _serial = serial();
+    let _machine = whole_machine();
     let (_tmp, dir, r) = loaded_run("load-nort", "8", false);
     let messages = mcap_messages(&dir);
     let states = &messages["/state"];

@@ -8,9 +8,7 @@
 //! (`tuner sim` with a negative `plant.mass`, T2 < h/2 for `sc`, a missing gain file, `--gains`
 //! with three numbers, a negative `--duration`, an unknown scenario name).
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -631,6 +629,7 @@ fn check(case: &Case, dir: &Path) -> Result<(), String> {
 
 #[test]
 fn malformed_inputs_exit_2_naming_file_field_and_reason_before_anything_starts() {
+    let _machine = shared_machine();
     let cases = cases();
     assert!(cases.len() >= 20, "only {} cases", cases.len());
     let tmp = tempfile::tempdir().expect("tempdir");
@@ -666,6 +665,7 @@ fn malformed_inputs_exit_2_naming_file_field_and_reason_before_anything_starts()
 /// The base files the cases change are valid: each case is refused for its one defect.
 #[test]
 fn the_unchanged_files_are_accepted() {
+    let _machine = shared_machine();
     let tmp = tempfile::tempdir().expect("tempdir");
     let write = |name: &str, text: &str| {
         let path = tmp.path().join(name);

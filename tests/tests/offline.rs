@@ -1,11 +1,10 @@
 //! `tuner sim` as a user runs it: outputs, exit codes, errors that name the file and field.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 
 #[test]
 fn paper_past_its_horizon_exits_3_with_report_and_finite_trace() {
+    let _machine = shared_machine();
     let (_tmp, dir) = out_dir("singular");
     let out = run(
         "tuner",
@@ -41,6 +40,7 @@ fn paper_past_its_horizon_exits_3_with_report_and_finite_trace() {
 
 #[test]
 fn a_run_writes_every_output_the_contract_names() {
+    let _machine = shared_machine();
     let (_tmp, dir) = out_dir("outputs");
     let out = run(
         "tuner",
@@ -106,6 +106,7 @@ fn a_run_writes_every_output_the_contract_names() {
 
 #[test]
 fn bad_scenarios_and_gain_files_exit_2_naming_file_and_field() {
+    let _machine = shared_machine();
     let tmp = tempfile::tempdir().unwrap();
     let scenario = tmp.path().join("bad.toml");
     std::fs::write(

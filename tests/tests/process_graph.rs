@@ -1,52 +1,13 @@
 //! The 1 kHz process graph, end to end: the real supervisor, plant and controller binaries.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use shared::output::run_folder::Row;
 use shared::PlantOptions;
 use std::time::Duration;
 
-/// Runs `tuner sim` and a lockstep `supervisor run` with the same arguments; returns both folders.
-fn offline_and_lockstep(
-    name: &str,
-    tuner_args: &[&str],
-    supervisor_args: &[&str],
-    common: &[&str],
-) -> (
-    [tempfile::TempDir; 2],
-    std::path::PathBuf,
-    std::path::PathBuf,
-) {
-    let (tmp, offline) = out_dir(&format!("{name}-offline"));
-    let (tmp2, stack) = out_dir(&format!("{name}-lockstep"));
-    let out = run(
-        "tuner",
-        &[
-            &["sim", "--out", offline.to_str().unwrap()],
-            tuner_args,
-            common,
-        ]
-        .concat(),
-    );
-    assert!(out.status.success(), "{}", text(&out));
-    let lockstep = [
-        "run",
-        "--mode",
-        "lockstep",
-        "--out",
-        stack.to_str().unwrap(),
-    ];
-    let out = run(
-        "supervisor",
-        &[&lockstep[..], supervisor_args, common].concat(),
-    );
-    assert!(out.status.success(), "{}", text(&out));
-    ([tmp, tmp2], offline, stack)
-}
-
 #[test]
 fn lockstep_trace_equals_the_offline_simulation_exactly() {
+    let _machine = shared_machine();
     let common_args = [
         "--scenario",
         "slalom",
@@ -147,6 +108,7 @@ value = [20.0, 20.0]
 
 #[test]
 fn a_physics_fault_plan_in_lockstep_gives_the_trace_of_tuner_sim_and_every_fault_is_on_events() {
+    let _machine = shared_machine();
     let tmp = tempfile::tempdir().unwrap();
     let plan = tmp.path().join("physics.toml");
     std::fs::write(&plan, PHYSICS_PLAN).unwrap();
@@ -210,6 +172,7 @@ fn a_physics_fault_plan_in_lockstep_gives_the_trace_of_tuner_sim_and_every_fault
 
 #[test]
 fn lockstep_with_the_fuzzy_scheduler_equals_the_offline_fuzzy_run() {
+    let _machine = shared_machine();
     let common_args = [
         "--scenario",
         "slalom-disturbed",
@@ -233,6 +196,7 @@ fn lockstep_with_the_fuzzy_scheduler_equals_the_offline_fuzzy_run() {
 
 #[test]
 fn with_the_fuzzy_scheduler_too_a_physics_fault_plan_in_lockstep_equals_tuner_sim() {
+    let _machine = shared_machine();
     // Sensor faults change the errors the scheduler sees: the supervisor must use the sensed
     // velocities exactly as the controller does.
     let tmp = tempfile::tempdir().unwrap();
@@ -258,6 +222,7 @@ fn with_the_fuzzy_scheduler_too_a_physics_fault_plan_in_lockstep_equals_tuner_si
 
 #[test]
 fn realtime_run_records_every_state_gap_free_and_a_complete_report() {
+    let _machine = shared_machine();
     let (_tmp, dir) = out_dir("realtime");
     let out = run(
         "supervisor",
@@ -341,6 +306,7 @@ fn realtime_run_records_every_state_gap_free_and_a_complete_report() {
 
 #[test]
 fn two_stacks_at_the_same_moment_do_not_see_each_other() {
+    let _machine = shared_machine();
     let (_t1, a) = out_dir("stack-a");
     let (_t2, b) = out_dir("stack-b");
     let (_t3, offline) = out_dir("stack-offline");
@@ -405,6 +371,7 @@ fn two_stacks_at_the_same_moment_do_not_see_each_other() {
 
 #[test]
 fn sigint_stops_the_stack_and_leaves_a_finished_recording() {
+    let _machine = shared_machine();
     let (_tmp, dir, mut sup) = start_stack("sigint", "10");
     std::thread::sleep(Duration::from_millis(1500));
     let info = run_info(&dir);
@@ -447,6 +414,7 @@ fn run_with_handover(
 
 #[test]
 fn a_gain_set_handed_over_mid_run_takes_effect_within_two_cycles_bumplessly() {
+    let _machine = shared_machine();
     let (_tmp, dir, handed) = run_with_handover(
         "handover",
         &["--gains", "200,250,0.02,0.01"],
@@ -556,6 +524,7 @@ fn bumpless_torque_bound(plant: &PlantOptions, rows: &[Row], switch: usize) -> [
 
 #[test]
 fn an_invalid_gain_set_at_run_time_is_refused_and_the_run_completes() {
+    let _machine = shared_machine();
     let (_tmp, dir, handed) = run_with_handover(
         "refused",
         &["--unchecked", "--gains", "100,nan,0.01,0.01"],
@@ -595,6 +564,7 @@ fn an_invalid_gain_set_at_run_time_is_refused_and_the_run_completes() {
 /// The reason is longer than the event's 96-byte text: the numbers carry it, whole.
 #[test]
 fn a_refusal_reaches_supervisor_gains_whole() {
+    let _machine = shared_machine();
     let (_tmp, dir, handed) = run_with_handover(
         "refused-whole",
         &["--unchecked", "--gains", "455,497,0.0002,0.003"],
@@ -637,6 +607,7 @@ fn assert_loops_never_called_the_system_allocator(dir: &std::path::Path, at_leas
 /// The counting-allocator test: a 2 s lockstep run, 0 system-allocator calls in either loop.
 #[test]
 fn loops_allocate_only_what_iceoryx2_allocates_per_sample() {
+    let _machine = shared_machine();
     let (_tmp, dir) = out_dir("alloc");
     let out = run(
         "supervisor",
@@ -655,6 +626,7 @@ fn loops_allocate_only_what_iceoryx2_allocates_per_sample() {
 /// every cycle, so the controller's gains inlet works on every cycle too.
 #[test]
 fn a_realtime_run_with_the_fuzzy_scheduler_never_calls_the_system_allocator_in_its_loops() {
+    let _machine = shared_machine();
     let (_tmp, dir) = out_dir("alloc-fuzzy");
     let out = run(
         "supervisor",
@@ -675,6 +647,7 @@ fn a_realtime_run_with_the_fuzzy_scheduler_never_calls_the_system_allocator_in_i
 /// shared memory) is resident before they start.
 #[test]
 fn with_rt_the_loops_take_no_page_fault() {
+    let _machine = shared_machine();
     // SAFETY: geteuid has no preconditions.
     if unsafe { libc::geteuid() } != 0 {
         eprintln!("skipped: --rt needs root for SCHED_FIFO and mlockall (CI runs as root)");
@@ -698,6 +671,7 @@ fn with_rt_the_loops_take_no_page_fault() {
 
 #[test]
 fn bad_input_is_refused_before_anything_starts() {
+    let _machine = shared_machine();
     let (_tmp, dir) = out_dir("bad");
     let out = run(
         "supervisor",
@@ -718,6 +692,7 @@ fn bad_input_is_refused_before_anything_starts() {
 #[test]
 fn a_controller_stopped_for_50_ms_puts_the_plant_in_fail_safe_and_control_resumes_without_a_restart(
 ) {
+    let _machine = shared_machine();
     let (_tmp, dir, mut sup) = start_stack("failsafe", "3");
     std::thread::sleep(Duration::from_millis(1200));
     let controller = pid_of(&dir, "controller_pid");

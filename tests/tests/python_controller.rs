@@ -6,29 +6,9 @@
 //! The interpreter is `target/wire-venv/bin/python` (made by scripts/python-venv.sh, which
 //! `.ci/run` and the README's test command run first) or `$CLMR_PYTHON`.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 use std::time::Duration;
-
-/// One test at a time: the realtime ones compare the Python controller with ours in the same
-/// test, which another test's runs on the two cores would skew for one and not the other.
-static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
-
-fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
-    ONE_AT_A_TIME
-        .lock()
-        .unwrap_or_else(|poisoned| poisoned.into_inner())
-}
-
-fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("the workspace holds the tests crate")
-        .to_path_buf()
-}
 
 /// The venv's interpreter; a missing one fails the test, naming the script that makes it.
 fn python() -> PathBuf {
@@ -58,8 +38,7 @@ fn controller_cmd_of(script: &Path) -> String {
     format!("'{}' '{}'", python().display(), script.display())
 }
 
-/// `tuner sim` with `tuner_args`, and `supervisor run --mode lockstep` with the Python
-/// controller `script` and `supervisor_args`, both with `common`; returns both run folders.
+/// [`offline_and_lockstep`] with the Python controller `script` in our controller's place.
 fn offline_and_python_lockstep(
     script: &Path,
     name: &str,
@@ -67,34 +46,9 @@ fn offline_and_python_lockstep(
     supervisor_args: &[&str],
     common: &[&str],
 ) -> ([tempfile::TempDir; 2], PathBuf, PathBuf) {
-    let (tmp, offline) = out_dir(&format!("{name}-offline"));
-    let (tmp2, stack) = out_dir(&format!("{name}-python"));
-    let out = run(
-        "tuner",
-        &[
-            &["sim", "--out", offline.to_str().unwrap()],
-            tuner_args,
-            common,
-        ]
-        .concat(),
-    );
-    assert!(out.status.success(), "{}", text(&out));
     let cmd = controller_cmd_of(script);
-    let lockstep = [
-        "run",
-        "--mode",
-        "lockstep",
-        "--controller-cmd",
-        &cmd,
-        "--out",
-        stack.to_str().unwrap(),
-    ];
-    let out = run(
-        "supervisor",
-        &[&lockstep[..], supervisor_args, common].concat(),
-    );
-    assert!(out.status.success(), "{}", text(&out));
-    ([tmp, tmp2], offline, stack)
+    let supervisor_args = [&["--controller-cmd", cmd.as_str()], supervisor_args].concat();
+    offline_and_lockstep(name, tuner_args, &supervisor_args, common)
 }
 
 /// Every value of every row within 1e-9 (relative to the value, absolute below 1); returns
@@ -121,7 +75,7 @@ fn assert_traces_match(offline: &Path, stack: &Path) -> usize {
 
 #[test]
 fn the_python_mirrors_have_the_layout_of_the_rust_wire_structs() {
-    let _serial = one_at_a_time();
+    let _machine = shared_machine();
     let out = std::process::Command::new(python())
         .arg(script())
         .arg("--print-layout")
@@ -136,7 +90,7 @@ fn the_python_mirrors_have_the_layout_of_the_rust_wire_structs() {
 
 #[test]
 fn in_lockstep_the_python_controller_gives_the_trace_of_tuner_sim() {
-    let _serial = one_at_a_time();
+    let _machine = shared_machine();
     let common_args = [
         "--scenario",
         "slalom",
@@ -167,7 +121,7 @@ fn in_lockstep_the_python_controller_gives_the_trace_of_tuner_sim() {
 /// waits for the one computed from the previous state (CLMR_AWAIT_SCHEDULED_GAINS).
 #[test]
 fn in_lockstep_with_the_fuzzy_scheduler_the_python_controller_gives_the_trace_of_tuner_sim() {
-    let _serial = one_at_a_time();
+    let _machine = shared_machine();
     let common_args = [
         "--scenario",
         "slalom-disturbed",
@@ -188,7 +142,8 @@ fn in_lockstep_with_the_fuzzy_scheduler_the_python_controller_gives_the_trace_of
 /// handover from `supervisor gains` and refuses an invalid one.
 #[test]
 fn in_realtime_the_python_controller_keeps_up_and_takes_gain_handovers() {
-    let _serial = one_at_a_time();
+    // Compares the share of states two of its runs answered: alone on the machine.
+    let _machine = whole_machine();
     let cmd = controller_cmd();
     let runs: Vec<_> = [None, Some(cmd.as_str())]
         .into_iter()
@@ -271,7 +226,7 @@ fn in_realtime_the_python_controller_keeps_up_and_takes_gain_handovers() {
 
 #[test]
 fn a_killed_python_controller_is_restarted_like_ours() {
-    let _serial = one_at_a_time();
+    let _machine = shared_machine();
     let tmp = tempfile::tempdir().expect("tempdir");
     let plan = tmp.path().join("faults.toml");
     std::fs::write(&plan, "[[fault]]\nat_s = 1.0\nkind = \"kill-controller\"\n").unwrap();
@@ -330,7 +285,7 @@ fn a_killed_python_controller_is_restarted_like_ours() {
 
 #[test]
 fn an_empty_or_unparsable_controller_command_exits_2_naming_the_flag() {
-    let _serial = one_at_a_time();
+    let _machine = shared_machine();
     for bad in ["", "  ", "python3 'unclosed", "/no/such/controller --flag"] {
         let (_tmp, dir) = out_dir("py-bad-cmd");
         let out = run(
@@ -353,7 +308,7 @@ fn an_empty_or_unparsable_controller_command_exits_2_naming_the_flag() {
 /// is still `tuner sim`'s.
 #[test]
 fn the_plant_refuses_each_wrong_sample_of_its_own_controller_by_reason_and_takes_the_right_one() {
-    let _serial = one_at_a_time();
+    let _machine = shared_machine();
     let misbehaving = workspace().join("tests/python/misbehaving_controller.py");
     let common_args = [
         "--scenario",

@@ -3,9 +3,7 @@
 //! controller restart; a changed controller diverges where a direct computation says; a file cut
 //! short replays its readable part.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use controller::Controller;
 use plant::RobotState;
 use serde_json::Value;
@@ -74,6 +72,7 @@ fn assert_identical_over_every_cycle(dir: &Path) -> Value {
 
 #[test]
 fn a_realtime_run_replayed_with_nothing_replaced_is_identical_bit_for_bit() {
+    let _machine = shared_machine();
     let dir = fixed_run();
     assert_identical_over_every_cycle(dir);
 
@@ -95,6 +94,7 @@ fn a_realtime_run_replayed_with_nothing_replaced_is_identical_bit_for_bit() {
 
 #[test]
 fn a_fuzzy_run_replays_identically_with_each_torques_own_gains() {
+    let _machine = shared_machine();
     let (_tmp, dir) = out_dir("replay-fuzzy");
     slalom_5s(&dir, "--fuzzy");
     let sets: std::collections::BTreeSet<u64> = torques(&dir)
@@ -111,6 +111,7 @@ fn a_fuzzy_run_replays_identically_with_each_torques_own_gains() {
 
 #[test]
 fn a_run_whose_controller_was_killed_and_restarted_replays_identically() {
+    let _machine = shared_machine();
     let (_tmp, dir, out) =
         run_with_fault_plan("[[fault]]\nat_s = 2.0\nkind = \"kill-controller\"\n", "5");
     assert!(out.status.success(), "{}", text(&out));
@@ -120,6 +121,7 @@ fn a_run_whose_controller_was_killed_and_restarted_replays_identically() {
 
 #[test]
 fn another_gain_set_diverges_at_the_first_cycle_by_what_a_direct_computation_gives() {
+    let _machine = shared_machine();
     let dir = fixed_run();
     let other = GainSet::new(200.0, 250.0, 0.02, 0.01);
     let (code, json) = replay(dir, &["--gains", "200,250,0.02,0.01"]);
@@ -164,6 +166,7 @@ fn another_gain_set_diverges_at_the_first_cycle_by_what_a_direct_computation_giv
 
 #[test]
 fn a_recording_cut_short_replays_its_readable_part_and_says_truncated() {
+    let _machine = shared_machine();
     let dir = fixed_run();
     let bytes = std::fs::read(dir.join("run.mcap")).unwrap();
     let tmp = tempfile::tempdir().unwrap();
@@ -180,6 +183,7 @@ fn a_recording_cut_short_replays_its_readable_part_and_says_truncated() {
 
 #[test]
 fn bad_input_exits_2_naming_the_file_and_the_reason() {
+    let _machine = shared_machine();
     let tmp = tempfile::tempdir().unwrap();
     let missing = tmp.path().join("nowhere.mcap");
     let text_file = tmp.path().join("notes.mcap");

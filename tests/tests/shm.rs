@@ -2,37 +2,14 @@
 //! ends cleanly, and nothing left of a SIGKILLed run once the next run has swept it (with the
 //! stale-age threshold lowered by `CLMR_STALE_AGE_S`).
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use shared::ipc::{run_files, RunId, STALE_AGE_ENV};
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::time::{Duration, Instant};
-
-/// One at a time: the SIGKILL test's next run sweeps every stale prefix at age 0.
-static SERIAL: Mutex<()> = Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
-}
+use std::time::Duration;
 
 fn run_id_of(dir: &Path) -> RunId {
-    let info = run_info(dir);
-    RunId::new(info["run_id"].as_str().expect("run.json run_id")).expect("a run id")
-}
-
-/// Waits until `pid` is gone (reaped by its parent or by init), or panics.
-fn wait_gone(pid: u32) {
-    let start = Instant::now();
-    while pid_alive(pid) {
-        assert!(
-            start.elapsed() < Duration::from_secs(10),
-            "{pid} still alive"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    RunId::new(&run_id(dir)).expect("a run id")
 }
 
 /// A short lockstep run into `dir`, with `env` set.
@@ -56,7 +33,7 @@ fn modes(files: &[PathBuf]) -> Vec<(PathBuf, u32)> {
 
 #[test]
 fn a_run_s_files_are_user_only_while_it_runs_and_gone_after_it_ends() {
-    let _serial = serial();
+    let _machine = shared_machine();
     let (_tmp, dir, mut sup) = start_stack("shm-clean", "2");
     let run = run_id_of(&dir);
     // Up and running: every port, segment and the management segment exist.
@@ -82,7 +59,9 @@ fn a_run_s_files_are_user_only_while_it_runs_and_gone_after_it_ends() {
 
 #[test]
 fn a_killed_run_is_gone_after_the_next_run_and_the_stale_age() {
-    let _serial = serial();
+    // Its next run sweeps every run without nodes at stale age 0, a run of another test that is
+    // just starting (its management segment made, its first node not yet listed) included.
+    let _machine = whole_machine();
     let (_tmp, dir, mut sup) = start_stack("shm-killed", "10");
     let run = run_id_of(&dir);
     std::thread::sleep(Duration::from_millis(1000));
@@ -93,7 +72,7 @@ fn a_killed_run_is_gone_after_the_next_run_and_the_stale_age() {
     }
     let _ = sup.wait();
     for pid in pids {
-        wait_gone(pid);
+        wait_gone(pid, Duration::from_secs(10));
     }
     let killed = run_files(&run);
     assert!(

@@ -1,12 +1,11 @@
 //! `supervisor soak`: repeated fault cycles on the real stack, every fault detected and recovered
 //! from, nothing lost, no NaN.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 
 #[test]
 fn a_short_soak_detects_and_recovers_from_every_fault_and_loses_nothing() {
+    let _machine = shared_machine();
     let (_tmp, dir) = out_dir("soak");
     let out = run(
         "supervisor",
@@ -60,6 +59,7 @@ fn a_short_soak_detects_and_recovers_from_every_fault_and_loses_nothing() {
 
 #[test]
 fn soak_refuses_a_bad_duration_by_name() {
+    let _machine = shared_machine();
     let (_tmp, dir) = out_dir("soak-bad");
     let out = run(
         "supervisor",

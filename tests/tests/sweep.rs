@@ -3,9 +3,7 @@
 //! field; robust GWO under a torque delay keeps T off its lower bound and beats the exact-model
 //! set on draws it was not tuned on.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
@@ -37,6 +35,7 @@ const SHORT: &[&str] = &["--scenario", "slalom", "--duration", "2"];
 
 #[test]
 fn an_exact_sweep_is_n_copies_of_tuner_sim() {
+    let _machine = shared_machine();
     let (_t, root) = tmp("sweep-exact");
     let s = sweep(
         &root.join("sweep"),
@@ -82,6 +81,7 @@ fn an_exact_sweep_is_n_copies_of_tuner_sim() {
 
 #[test]
 fn seeds_and_thread_counts_do_what_they_say() {
+    let _machine = shared_machine();
     let (_t, root) = tmp("sweep-seeds");
     let args = |seed: &'static str, threads: &'static str| {
         let mut a = SHORT.to_vec();
@@ -164,6 +164,7 @@ fn seeds_and_thread_counts_do_what_they_say() {
 
 #[test]
 fn four_shards_merged_equal_one_unsharded_sweep() {
+    let _machine = shared_machine();
     let (_t, root) = tmp("sweep-shards");
     let mut base = SHORT.to_vec();
     base.extend([
@@ -219,6 +220,7 @@ fn four_shards_merged_equal_one_unsharded_sweep() {
 
 #[test]
 fn bad_specs_exit_2_naming_the_file_and_field() {
+    let _machine = shared_machine();
     let (_t, root) = tmp("sweep-bad");
     let cases = [
         ("[plant]\nmass = { pct = 120 }\n", "plant.mass"),
@@ -274,6 +276,7 @@ fn bad_specs_exit_2_naming_the_file_and_field() {
 /// T = 0.004's.
 #[test]
 fn a_3_ms_delay_diverges_t_0_002_and_spares_t_0_004() {
+    let _machine = shared_machine();
     let (_t, root) = tmp("sweep-delay");
     let slalom = shared::contract::scenario::BUILTIN_SCENARIOS
         .iter()
@@ -331,6 +334,7 @@ fn a_3_ms_delay_diverges_t_0_002_and_spares_t_0_004() {
 
 #[test]
 fn robust_gwo_keeps_t_inside_its_bounds_and_wins_on_held_out_draws() {
+    let _machine = shared_machine();
     let (_t, root) = tmp("robust-gwo");
     let robust = root.join("robust.toml");
     let exact = root.join("exact.toml");
@@ -414,6 +418,7 @@ fn robust_gwo_keeps_t_inside_its_bounds_and_wins_on_held_out_draws() {
 
 #[test]
 fn compare_robust_ranks_every_column_on_held_out_draws() {
+    let _machine = shared_machine();
     let (_t, root) = tmp("compare-robust");
     let dir = root.join("compare");
     let out = run(
@@ -482,6 +487,7 @@ fn compare_robust_ranks_every_column_on_held_out_draws() {
 /// Slurm itself (sbatch, the array's scheduling, the dependency) is not available here.
 #[test]
 fn the_slurm_array_script_shards_a_sweep_that_merges_back() {
+    let _machine = shared_machine();
     let (_t, root) = tmp("sweep-slurm");
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/sweep-array.sbatch");
     let args = [

@@ -4,12 +4,79 @@
 #![allow(dead_code)]
 
 pub use shared::output::run_folder::{self, RunFolderError, SeqStream, Trace};
+use std::cell::Cell;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
+use std::sync::{RwLock, RwLockReadGuard, RwLockWriteGuard};
 use std::time::{Duration, Instant};
+
+/// The machine the tests' processes run on. libtest runs the tests on parallel threads of this
+/// one process, so each test that starts a process holds the machine for its whole length:
+/// [`shared_machine`] beside other tests, or [`whole_machine`] for a test that must be alone
+/// on it: one that loads every core, sweeps every run's files regardless of age, or compares
+/// the timing of two of its own runs (another test's stack would skew one and not the other).
+static MACHINE: RwLock<()> = RwLock::new(());
+
+thread_local! {
+    /// Whether this test's thread holds [`MACHINE`]: [`bin`] refuses to start a process
+    /// without it, so that a test cannot forget to take it.
+    static HOLDS_MACHINE: Cell<bool> = const { Cell::new(false) };
+}
+
+/// A test's hold on [`MACHINE`], released when the test ends (a failed one included).
+pub struct Machine {
+    _guard: MachineGuard,
+}
+
+enum MachineGuard {
+    Shared(#[allow(dead_code)] RwLockReadGuard<'static, ()>),
+    Whole(#[allow(dead_code)] RwLockWriteGuard<'static, ()>),
+}
+
+impl Drop for Machine {
+    fn drop(&mut self) {
+        HOLDS_MACHINE.with(|h| h.set(false));
+    }
+}
+
+fn hold(take: impl FnOnce() -> MachineGuard) -> Machine {
+    // A second hold on the same thread would wait for itself when a whole hold is queued.
+    assert!(
+        !HOLDS_MACHINE.with(Cell::get),
+        "this test already holds the machine"
+    );
+    let guard = take();
+    HOLDS_MACHINE.with(|h| h.set(true));
+    Machine { _guard: guard }
+}
+
+/// The machine beside other tests' processes.
+pub fn shared_machine() -> Machine {
+    // A test that panicked while it held the machine left nothing to repair.
+    hold(|| MachineGuard::Shared(MACHINE.read().unwrap_or_else(|e| e.into_inner())))
+}
+
+/// The machine to this test alone: it waits for the tests that hold it to end, and the tests
+/// that come after wait for it.
+pub fn whole_machine() -> Machine {
+    hold(|| MachineGuard::Whole(MACHINE.write().unwrap_or_else(|e| e.into_inner())))
+}
+
+/// The workspace root (the folder of the root Cargo.toml).
+pub fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("the workspace holds the tests crate")
+        .to_path_buf()
+}
 
 /// A workspace binary built by the same `cargo test` (target/<profile>/<name>).
 pub fn bin(name: &str) -> PathBuf {
+    assert!(
+        HOLDS_MACHINE.with(Cell::get),
+        "a test starts {name} without holding the machine: take common::shared_machine() (or \
+         whole_machine()) first"
+    );
     let exe = std::env::current_exe().expect("test executable");
     let profile_dir = exe
         .parent()
@@ -165,6 +232,26 @@ pub fn run_info(dir: &Path) -> serde_json::Value {
         .expect("run.json is JSON")
 }
 
+/// The run id run.json gives (its iceoryx2 prefix is `clmr_<run_id>_`).
+pub fn run_id(dir: &Path) -> String {
+    run_info(dir)["run_id"]
+        .as_str()
+        .expect("run.json run_id")
+        .to_owned()
+}
+
+/// Waits until `pid` is gone (reaped by its parent or by init), or panics after `timeout`.
+pub fn wait_gone(pid: u32, timeout: Duration) {
+    let start = Instant::now();
+    while pid_alive(pid) {
+        assert!(
+            start.elapsed() < timeout,
+            "{pid} still alive after {timeout:?}"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
 /// The pid run.json gives for `who` (`supervisor_pid`, `plant_pid`, `controller_pid`).
 pub fn pid_of(dir: &Path, who: &str) -> u32 {
     run_info(dir)[who]
@@ -245,4 +332,39 @@ pub fn fixed_slalom_run<'a>(duration: &'a str, dir: &'a Path, extra: &[&'a str])
     let mut args = supervisor_run_args(&["--fixed"], "slalom", duration, dir);
     args.extend_from_slice(extra);
     args
+}
+
+/// Runs `tuner sim` with `tuner_args` and a lockstep `supervisor run` with `supervisor_args`,
+/// both with `common`; returns both run folders.
+pub fn offline_and_lockstep(
+    name: &str,
+    tuner_args: &[&str],
+    supervisor_args: &[&str],
+    common: &[&str],
+) -> ([tempfile::TempDir; 2], PathBuf, PathBuf) {
+    let (tmp, offline) = out_dir(&format!("{name}-offline"));
+    let (tmp2, stack) = out_dir(&format!("{name}-lockstep"));
+    let out = run(
+        "tuner",
+        &[
+            &["sim", "--out", offline.to_str().unwrap()],
+            tuner_args,
+            common,
+        ]
+        .concat(),
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    let lockstep = [
+        "run",
+        "--mode",
+        "lockstep",
+        "--out",
+        stack.to_str().unwrap(),
+    ];
+    let out = run(
+        "supervisor",
+        &[&lockstep[..], supervisor_args, common].concat(),
+    );
+    assert!(out.status.success(), "{}", text(&out));
+    ([tmp, tmp2], offline, stack)
 }
