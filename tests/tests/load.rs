@@ -84,12 +84,13 @@ fn lateness_p99_us(dir: &Path) -> f64 {
 }
 
 #[test]
+#[ignore = "needs root"]
 fn with_rt_a_loaded_run_wakes_within_three_times_the_idle_p99() {
+    assert!(
+        is_root(),
+        "--rt needs root for SCHED_FIFO and mlockall: run this test as root (CI does)"
+    );
     let _machine = whole_machine();
-    if !is_root() {
-        eprintln!("skipped: --rt needs root for SCHED_FIFO and mlockall (CI runs as root)");
-        return;
-    }
     // A host stall in one run and not the other moves a p99 of 5000 wakes by more than 3x
     // (CI has seen hundreds of misses with --rt in an idle run), so a stalled sitting is run
     // again, up to three times; without --rt the loaded p99 is ~85x the idle one, every time.

@@ -646,13 +646,13 @@ fn a_realtime_run_with_the_fuzzy_scheduler_never_calls_the_system_allocator_in_i
 /// With `--rt` (mlockall) both loops take no page fault: what they touch (stack, pool arena,
 /// shared memory) is resident before they start.
 #[test]
+#[ignore = "needs root"]
 fn with_rt_the_loops_take_no_page_fault() {
+    assert!(
+        is_root(),
+        "--rt needs root for SCHED_FIFO and mlockall: run this test as root (CI does)"
+    );
     let _machine = shared_machine();
-    // SAFETY: geteuid has no preconditions.
-    if unsafe { libc::geteuid() } != 0 {
-        eprintln!("skipped: --rt needs root for SCHED_FIFO and mlockall (CI runs as root)");
-        return;
-    }
     let (_tmp, dir) = out_dir("rt-faults");
     let out = run("supervisor", &fixed_slalom_run("3", &dir, &["--rt"]));
     assert!(out.status.success(), "{}", text(&out));
