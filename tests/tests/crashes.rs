@@ -16,7 +16,9 @@ fn readable_states(dir: &Path) -> Vec<serde_json::Value> {
             "only the unfinished end may be unreadable: {e}"
         );
     }
-    topics.remove("/state").unwrap_or_default()
+    topics
+        .remove("/state")
+        .expect("/state in the readable part of run.mcap")
 }
 
 fn monotonic_ns() -> u64 {

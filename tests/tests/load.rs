@@ -130,23 +130,30 @@ fn without_rt_a_loaded_run_completes_counts_its_misses_and_records_everything() 
     let states = &messages["/state"];
     let torques = &messages["/torque"];
 
-    // Deadline misses: report.json has the plant's own count, which the last state carries.
-    let misses = r["timing"]["deadline_misses"].as_u64().expect("misses");
+    // Deadline misses: report.json has the plant's own count, which the last state carries
+    // (each state carries the count so far: one without it fails, rather than count as 0).
+    let misses = u64_at(&r, "/timing/deadline_misses");
     let last_missed = states
         .iter()
-        .filter_map(|s| s["missed_cycles"].as_u64())
+        .map(|s| u64_at(s, "/missed_cycles"))
         .max()
-        .unwrap_or(0);
+        .expect("/state recorded");
     assert_eq!(misses, last_missed, "report vs /state");
 
     // Fail-safe: the report's cycles are the states sent while braking, and /events tells of
-    // every entry (and exit) the states show.
-    let failsafe_cycles = r["timing"]["failsafe_cycles"].as_u64().expect("cycles");
+    // every entry (and exit) the states show. A state without its `failsafe` or `flags` fails
+    // the test rather than count as not braking.
+    let failsafe_cycles = u64_at(&r, "/timing/failsafe_cycles");
+    let braking = |s: &serde_json::Value| match u64_at(s, "/failsafe") {
+        0 => false,
+        1 => true,
+        other => panic!("failsafe = {other} in {s}"),
+    };
     // The supervisor counts the states of the run, not the final one (flag 1).
-    let final_state = |s: &serde_json::Value| s["flags"].as_u64().unwrap_or(0) & 1 != 0;
+    let final_state = |s: &serde_json::Value| u64_at(s, "/flags") & 1 != 0;
     let braking_states = states
         .iter()
-        .filter(|s| s["failsafe"] == 1 && !final_state(s))
+        .filter(|s| braking(s) && !final_state(s))
         .count() as u64;
     assert_eq!(failsafe_cycles, braking_states, "report vs /state");
     let events = &messages["/events"];
@@ -154,7 +161,7 @@ fn without_rt_a_loaded_run_completes_counts_its_misses_and_records_everything() 
     let (entered, exited) = (count("FailSafeEntered"), count("FailSafeExited"));
     let entries_in_states = states
         .windows(2)
-        .filter(|w| w[0]["failsafe"] == 0 && w[1]["failsafe"] == 1)
+        .filter(|w| !braking(&w[0]) && braking(&w[1]))
         .count() as u64;
     assert_eq!(
         entered, entries_in_states,

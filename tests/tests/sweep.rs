@@ -322,8 +322,10 @@ fn a_3_ms_delay_diverges_t_0_002_and_spares_t_0_004() {
     assert!(r[2]["t_s"].as_f64().unwrap() <= 0.21, "{}", r[2]);
 
     let r = delayed("slalom", "limited");
+    // Both complete: T = 0.002 no longer escapes, and its IAE is a number to compare.
+    assert_eq!(r[0]["status"], "completed", "{}", r[0]);
     assert_eq!(r[1]["status"], "completed", "{}", r[1]);
-    let iae = |r: &serde_json::Value| r["iae"].as_f64().unwrap_or(f64::INFINITY);
+    let iae = |r: &serde_json::Value| f64_at(r, "/iae");
     assert!(
         iae(&r[0]) > 1000.0 * iae(&r[1]),
         "T = 0.002 chatters at the limit: {} against {}",
@@ -403,10 +405,18 @@ fn robust_gwo_keeps_t_inside_its_bounds_and_wins_on_held_out_draws() {
             exact.to_str().unwrap(),
         ],
     );
+    // A null p90 is +∞ (more than a tenth of the draws failed, sweep/stats.rs); a missing one
+    // is a summary that lacks what it must have, not a set that lost.
     let p90 = |i: usize| {
-        s["summary"][i]["measures"]["iae"]["p90"]
-            .as_f64()
-            .unwrap_or(f64::INFINITY)
+        let pointer = format!("/summary/{i}/measures/iae/p90");
+        let p90 = s
+            .pointer(&pointer)
+            .unwrap_or_else(|| panic!("sweep.json lacks {pointer}"));
+        if p90.is_null() {
+            f64::INFINITY
+        } else {
+            p90.as_f64().expect("p90 is a number or null")
+        }
     };
     assert!(
         p90(0).is_finite(),

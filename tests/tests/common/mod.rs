@@ -368,3 +368,20 @@ pub fn offline_and_lockstep(
     assert!(out.status.success(), "{}", text(&out));
     ([tmp, tmp2], offline, stack)
 }
+
+/// A number report.json (or a recorded message) must have: a missing or mistyped field fails
+/// the test rather than stand in as 0.
+pub fn u64_at(value: &serde_json::Value, pointer: &str) -> u64 {
+    value
+        .pointer(pointer)
+        .and_then(serde_json::Value::as_u64)
+        .unwrap_or_else(|| panic!("no whole number at {pointer} in {value}"))
+}
+
+/// [`u64_at`] for a real number.
+pub fn f64_at(value: &serde_json::Value, pointer: &str) -> f64 {
+    value
+        .pointer(pointer)
+        .and_then(serde_json::Value::as_f64)
+        .unwrap_or_else(|| panic!("no number at {pointer} in {value}"))
+}
