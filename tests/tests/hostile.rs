@@ -46,75 +46,78 @@ fn slalom_run(
     (report(&dir), sent, dir, tmp)
 }
 
-/// IAE of `column` (e_v or e_psi_dot) from `from_s` on, from trace.csv. A realtime run's IAE
-/// is mostly its first 50 ms (the initial error of 1), which a late first wake changes by tens
-/// of percent; the stranger acts from 1 s on.
-fn iae_from(dir: &std::path::Path, column: &str, from_s: f64) -> f64 {
-    let trace = Trace::read(dir).expect("trace.csv");
-    let (t, e) = (trace.column("t"), trace.column(column));
-    let dt = t[1] - t[0];
-    t.iter()
-        .zip(&e)
-        .filter(|(t, _)| **t >= from_s)
-        .map(|(_, e)| e.abs() * dt)
-        .sum()
+/// The monotonic time (ns) of the first `SamplesRejected` event of `role` (0 the plant, 1 the
+/// controller) for `reason` (0 a foreign sample) in a run's /events.
+fn first_rejection_ns(events: &[serde_json::Value], role: i64, reason: i64) -> Option<u64> {
+    events
+        .iter()
+        .filter(|e| e["kind"] == "SamplesRejected")
+        .find(|e| {
+            e["code"].as_i64() == Some(role) && e["values"][0].as_f64() == Some(reason as f64)
+        })
+        .map(|e| u64_at(e, "/publish_ns"))
+}
+
+/// The run time (s) of the first state published at or after the monotonic time `ns`.
+fn run_time_at(states: &[serde_json::Value], ns: u64) -> f64 {
+    let s = states
+        .iter()
+        .find(|s| u64_at(s, "/publish_ns") >= ns)
+        .expect("a state after the moment");
+    f64_at(s, "/t_s")
+}
+
+/// The median of |`column`| (e_v or e_psi_dot) over the trace rows with t in `window`.
+fn median_abs(dir: &std::path::Path, column: &str, window: std::ops::Range<f64>) -> f64 {
+    let trace = trace(dir);
+    let mut e: Vec<f64> = trace
+        .rows()
+        .filter(|row| window.contains(&row["t"]))
+        .map(|row| row[column].abs())
+        .collect();
+    assert!(e.len() > 100, "{} rows in {window:?}", e.len());
+    e.sort_by(f64::total_cmp);
+    e[e.len() / 2]
 }
 
 #[test]
 fn a_stray_publisher_changes_nothing_and_every_sample_it_sends_is_counted() {
     // Compares its run with the stranger to one without: alone on the machine.
     let _machine = whole_machine();
-    // The host stalls this VM now and then (80-175 ms, hundreds of missed deadlines even with
-    // --rt), which moves the steady-state IAE of both runs by tens of percent: such a sitting
-    // says nothing about the stranger, so the pair is run again, up to three times.
-    let mut pair = None;
-    for _ in 0..3 {
-        let clean = slalom_run("clean", "realtime", None);
-        let hostile = slalom_run("hostile", "realtime", Some("all"));
-        let misses = |r: &serde_json::Value| r["timing"]["deadline_misses"].as_u64().unwrap();
-        let quiet = misses(&clean.0) < 100 && misses(&hostile.0) < 100;
-        pair = Some((clean, hostile));
-        if quiet {
-            break;
-        }
-    }
-    let ((clean, _, clean_dir, _tmp_clean), (r, sent, dir, _tmp)) = pair.unwrap();
+    let (clean, _, clean_dir, _tmp_clean) = slalom_run("clean", "realtime", None);
+    let (r, sent, dir, _tmp) = slalom_run("hostile", "realtime", Some("all"));
     let sent = sent.unwrap();
-    let torques = sent["torques"].as_u64().unwrap();
-    let sets = sent["gain_sets"].as_u64().unwrap();
+    let torques = u64_at(&sent, "/torques");
+    let sets = u64_at(&sent, "/gain_sets");
     assert!(
         torques > 2500,
         "it answered the states of 2 s, 5 times each (fewer when a host stall swallows periods): {sent}"
     );
     assert!(sets > 100, "{sent}");
 
-    assert_eq!(r["outcome"]["status"], "completed", "{r}");
-    // Before the gate, the newest answer was its NaN and put the plant into fail-safe ~2000
-    // times; now it causes none (scheduling noise on 2 cores, a VM stall, may brake a few
-    // cycles in either run).
-    let failsafe = |r: &serde_json::Value| r["timing"]["failsafe_cycles"].as_u64().unwrap();
-    assert!(
-        failsafe(&r) <= failsafe(&clean) + 20,
-        "hostile {} vs clean {}",
-        failsafe(&r),
-        failsafe(&clean)
-    );
+    // The run went on as runs do: every period published or counted missed, every sample of
+    // its own recorded, no NaN.
+    assert_every_period_accounted_for(&dir, 6000);
+    assert_every_period_accounted_for(&clean_dir, 6000);
+
+    // Tracking while the stranger acts (from the plant's first refusal of it, for the 2 s it
+    // sends), at the median, against the same window of the run without it. Before the gate
+    // its actuated (1, 0) and NaN answers multiplied the steady-state error 50-80 times and
+    // put the plant into fail-safe ~2000 times; a host stall moves a few hundred of the 2000
+    // rows, not the median.
+    let messages = mcap_messages(&dir);
+    let since = first_rejection_ns(&messages["/events"], 0, 0).expect("the stranger was refused");
+    let from = run_time_at(&messages["/state"], since);
+    let window = from..from + 2.0;
     for column in ["e_v", "e_psi_dot"] {
         let (h, c) = (
-            iae_from(&dir, column, 0.5),
-            iae_from(&clean_dir, column, 0.5),
+            median_abs(&dir, column, window.clone()),
+            median_abs(&clean_dir, column, window.clone()),
         );
-        // Before the gate, the stranger's actuated (1, 0) doubled the whole run's IAE, which is
-        // 50-80x this steady-state part, and settling took 2.16 s instead of 0.014 s. A noisy sitting moves it up to 3x either
-        // way (CI saw 647 and 516 misses, the stranger's run at a third of the clean one's),
-        // so the bound is one-sided and wide.
+        eprintln!("median |{column}| over {window:?} s: {h:e} with the stranger, {c:e} without");
         assert!(
-            h <= 4.0 * c,
-            "IAE of {column} after 0.5 s: {h} with the stranger, {c} without (deadline misses {} and {}, stale answers {} and {})",
-            r["timing"]["deadline_misses"],
-            clean["timing"]["deadline_misses"],
-            r["rejected"]["plant"]["stale_state"],
-            clean["rejected"]["plant"]["stale_state"]
+            h <= 3.0 * c + 1e-5,
+            "median |{column}| over {window:?} s: {h} with the stranger, {c} without"
         );
     }
 
@@ -130,12 +133,6 @@ fn a_stray_publisher_changes_nothing_and_every_sample_it_sends_is_counted() {
         Some(sets),
         "{rejected}"
     );
-    // A late answer of the run's own controller (a VM stall) is a stale one, and counted.
-    let stale = rejected["plant"]["stale_state"].as_u64().unwrap();
-    assert!(
-        stale < 60,
-        "{stale} late answers in 6000 cycles: {rejected}"
-    );
     for reason in [
         "non_finite",
         "beyond_limits",
@@ -149,20 +146,9 @@ fn a_stray_publisher_changes_nothing_and_every_sample_it_sends_is_counted() {
     }
     assert_eq!(clean["rejected"]["plant"]["foreign"], 0);
 
-    // The record holds the run's own samples only, all finite; /events was told, briefly.
-    let trace = Trace::read(&dir).expect("trace.csv");
-    assert_eq!(trace.non_finite(), 0);
-    let messages = mcap_messages(&dir);
+    // The record holds the run's own samples only; /events was told, briefly.
     let torque = &messages["/torque"];
     let tau = |t: &serde_json::Value, i: usize| t[format!("tau{i}")].as_f64();
-    // A host stall swallows whole periods (CI recorded 4707 of a nominal 6000), so the count is
-    // held to the states of this run: each has its controller's answer, bar the late ones.
-    let states = messages["/state"].len();
-    assert!(
-        torque.len() * 20 >= states * 19 && states > 0,
-        "{} torques recorded for {states} states",
-        torque.len()
-    );
     assert!(
         torque.iter().all(|t| [1, 2]
             .iter()

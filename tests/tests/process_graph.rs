@@ -259,49 +259,12 @@ fn realtime_run_records_every_state_gap_free_and_a_complete_report() {
     assert!(r["timing"]["failsafe_cycles"].as_u64().is_some());
     assert!(r["metrics"]["v"]["iae"].as_f64().unwrap() > 0.0);
 
-    let messages = mcap_messages(&dir);
     assert!(has_summary(&dir));
-    let states = &messages["/state"];
-    // Each trace row is a state answered by a torque: at least `cycles` of each.
-    let state_seqs = SeqStream::of(states);
-    let published_states = assert_gap_free(&state_seqs, cycles(&r), "/state");
-    assert_eq!(state_seqs.first, Some(0));
-    // Every published state is in the file: the last one is the plant's final sample.
-    let last = states.last().unwrap();
-    assert_eq!(
-        last["flags"].as_u64().unwrap() & 1,
-        1,
-        "the final sample closes the stream"
-    );
-    // The plant's missed cycles are counted: steps = published periods + missed ones.
-    let steps = last["step"].as_u64().unwrap();
-    let misses = r["timing"]["deadline_misses"].as_u64().unwrap();
-    assert_eq!(steps, 5000);
-    assert_eq!(
-        published_states - 1 + misses,
-        steps,
-        "every period is either published or counted as missed"
-    );
-    assert_eq!(r["samples"]["dropped"], 0);
-    // Every published torque is in the file too, gap-free (a controller that woke to several
-    // states after a host stall answers only the newest, so there may be fewer torques).
-    let torques = assert_gap_free(&SeqStream::of(&messages["/torque"]), cycles(&r), "/torque");
-    let published = r["samples"]["published"].as_u64().unwrap();
-    assert_eq!(
-        published,
-        published_states + torques,
-        "recorded = published"
-    );
-    assert_eq!(r["samples"]["recorded"], published);
-    // Every state but the final one is answered or counted as unanswered by the controller's own
-    // loop (how many depends on how the host scheduled it, so the count is not bounded here).
-    let unanswered = r["timing"]["states_unanswered"].as_u64().unwrap();
-    assert_eq!(
-        torques + unanswered + 1,
-        published_states,
-        "{torques} torques + {unanswered} unanswered states + the final one = the states published"
-    );
-    assert!(torques > 0);
+    // Each trace row is a state answered by a torque; every period was published or counted
+    // missed, and everything published is in the file, gap-free (the last state is the plant's
+    // final sample).
+    assert_every_period_accounted_for(&dir, 5000);
+    assert!(cycles(&r) > 0);
 }
 
 #[test]

@@ -385,3 +385,69 @@ pub fn f64_at(value: &serde_json::Value, pointer: &str) -> f64 {
         .and_then(serde_json::Value::as_f64)
         .unwrap_or_else(|| panic!("no number at {pointer} in {value}"))
 }
+
+/// What a completed realtime run of `periods` periods guarantees however loaded the host is:
+/// every period of the plant's clock was published as a state or counted as missed (report and
+/// the last state agree on how many); every state and torque published is recorded, gap-free;
+/// every state but the final one was answered or counted unanswered by the controller; nothing
+/// was dropped on the way to the recording, and nothing but a stranger's samples left out of it;
+/// a trace row per cycle; and no NaN anywhere.
+/// Returns the report.
+pub fn assert_every_period_accounted_for(dir: &Path, periods: u64) -> serde_json::Value {
+    let r = report(dir);
+    assert_eq!(r["outcome"]["status"], "completed", "{r}");
+    let messages = mcap_messages(dir);
+    let states = &messages["/state"];
+    let state_seqs = SeqStream::of(states);
+    let published_states = assert_gap_free(&state_seqs, cycles(&r), "/state");
+    assert_eq!(state_seqs.first, Some(0), "/state from the first one on");
+    let last = states.last().expect("/state recorded");
+    assert_eq!(
+        u64_at(last, "/flags") & 1,
+        1,
+        "the final sample closes the stream"
+    );
+    let misses = u64_at(&r, "/timing/deadline_misses");
+    assert_eq!(u64_at(last, "/missed_cycles"), misses, "report vs /state");
+    let steps = u64_at(last, "/step");
+    assert_eq!(steps, periods, "the final state is the last period's");
+    assert_eq!(
+        published_states - 1 + misses,
+        steps,
+        "every period is either published or counted as missed"
+    );
+    // A controller that woke to several states after a host stall answers only the newest, so
+    // there may be fewer torques than states, each unanswered one counted by its loop.
+    let torques = assert_gap_free(&SeqStream::of(&messages["/torque"]), cycles(&r), "/torque");
+    let unanswered = u64_at(&r, "/timing/states_unanswered");
+    assert_eq!(
+        torques + unanswered + 1,
+        published_states,
+        "{torques} torques + {unanswered} unanswered states + the final one = the states published"
+    );
+    let recorded = u64_at(&r, "/samples/recorded");
+    assert_eq!(recorded, published_states + torques, "{r}");
+    // The supervisor's subscribers see a stranger's torques too (hostile.rs), which the plant
+    // counts as foreign and the recording leaves out.
+    let foreign = u64_at(&r, "/rejected/plant/foreign");
+    assert_eq!(
+        u64_at(&r, "/samples/published"),
+        recorded + foreign,
+        "published = recorded + foreign: {r}"
+    );
+    assert_eq!(u64_at(&r, "/samples/dropped"), 0, "{r}");
+    let trace = trace(dir);
+    assert_eq!(trace.len() as u64, cycles(&r), "a trace row per cycle");
+    assert_eq!(trace.non_finite(), 0, "NaN in trace.csv");
+    assert_eq!(run_folder::non_finite_in_report(&r), 0, "NaN in {r}");
+    for topic in ["/state", "/torque"] {
+        let nulls: u64 = messages[topic].iter().map(run_folder::count_nulls).sum();
+        assert_eq!(nulls, 0, "NaN (null) in the recorded {topic}");
+    }
+    r
+}
+
+/// A run's `timing.<key>.p50`, in µs.
+pub fn median_us(report: &serde_json::Value, key: &str) -> f64 {
+    f64_at(report, &format!("/timing/{key}/p50"))
+}
