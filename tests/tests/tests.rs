@@ -7,6 +7,7 @@
 mod common;
 
 mod crashes;
+mod docs;
 mod hostile;
 mod live;
 mod load;
