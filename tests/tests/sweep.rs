@@ -3,9 +3,7 @@
 //! field; robust GWO under a torque delay keeps T off its lower bound and beats the exact-model
 //! set on draws it was not tuned on.
 
-mod common;
-
-use common::*;
+use crate::common::*;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
@@ -37,6 +35,7 @@ const SHORT: &[&str] = &["--scenario", "slalom", "--duration", "2"];
 
 #[test]
 fn an_exact_sweep_is_n_copies_of_tuner_sim() {
+    let _machine = shared_machine();
     let (_t, root) = tmp("sweep-exact");
     let s = sweep(
         &root.join("sweep"),
@@ -82,6 +81,7 @@ fn an_exact_sweep_is_n_copies_of_tuner_sim() {
 
 #[test]
 fn seeds_and_thread_counts_do_what_they_say() {
+    let _machine = shared_machine();
     let (_t, root) = tmp("sweep-seeds");
     let args = |seed: &'static str, threads: &'static str| {
         let mut a = SHORT.to_vec();
@@ -165,6 +165,7 @@ fn seeds_and_thread_counts_do_what_they_say() {
 
 #[test]
 fn four_shards_merged_equal_one_unsharded_sweep() {
+    let _machine = shared_machine();
     let (_t, root) = tmp("sweep-shards");
     let mut base = SHORT.to_vec();
     base.extend([
@@ -220,6 +221,7 @@ fn four_shards_merged_equal_one_unsharded_sweep() {
 
 #[test]
 fn bad_specs_exit_2_naming_the_file_and_field() {
+    let _machine = shared_machine();
     let (_t, root) = tmp("sweep-bad");
     let cases = [
         ("[plant]\nmass = { pct = 120 }\n", "plant.mass"),
@@ -275,6 +277,7 @@ fn bad_specs_exit_2_naming_the_file_and_field() {
 /// T = 0.004's.
 #[test]
 fn a_3_ms_delay_diverges_t_0_002_and_spares_t_0_004() {
+    let _machine = shared_machine();
     let (_t, root) = tmp("sweep-delay");
     let slalom = contract::scenario::BUILTIN_SCENARIOS
         .iter()
@@ -320,8 +323,10 @@ fn a_3_ms_delay_diverges_t_0_002_and_spares_t_0_004() {
     assert!(r[2]["t_s"].as_f64().unwrap() <= 0.21, "{}", r[2]);
 
     let r = delayed("slalom", "limited");
+    // Both complete: T = 0.002 no longer escapes, and its IAE is a number to compare.
+    assert_eq!(r[0]["status"], "completed", "{}", r[0]);
     assert_eq!(r[1]["status"], "completed", "{}", r[1]);
-    let iae = |r: &serde_json::Value| r["iae"].as_f64().unwrap_or(f64::INFINITY);
+    let iae = |r: &serde_json::Value| f64_at(r, "/iae");
     assert!(
         iae(&r[0]) > 1000.0 * iae(&r[1]),
         "T = 0.002 chatters at the limit: {} against {}",
@@ -332,6 +337,7 @@ fn a_3_ms_delay_diverges_t_0_002_and_spares_t_0_004() {
 
 #[test]
 fn robust_gwo_keeps_t_inside_its_bounds_and_wins_on_held_out_draws() {
+    let _machine = shared_machine();
     let (_t, root) = tmp("robust-gwo");
     let robust = root.join("robust.toml");
     let exact = root.join("exact.toml");
@@ -400,10 +406,18 @@ fn robust_gwo_keeps_t_inside_its_bounds_and_wins_on_held_out_draws() {
             exact.to_str().unwrap(),
         ],
     );
+    // A null p90 is +∞ (more than a tenth of the draws failed, sweep/stats.rs); a missing one
+    // is a summary that lacks what it must have, not a set that lost.
     let p90 = |i: usize| {
-        s["summary"][i]["measures"]["iae"]["p90"]
-            .as_f64()
-            .unwrap_or(f64::INFINITY)
+        let pointer = format!("/summary/{i}/measures/iae/p90");
+        let p90 = s
+            .pointer(&pointer)
+            .unwrap_or_else(|| panic!("sweep.json lacks {pointer}"));
+        if p90.is_null() {
+            f64::INFINITY
+        } else {
+            p90.as_f64().expect("p90 is a number or null")
+        }
     };
     assert!(
         p90(0).is_finite(),
@@ -415,6 +429,7 @@ fn robust_gwo_keeps_t_inside_its_bounds_and_wins_on_held_out_draws() {
 
 #[test]
 fn compare_robust_ranks_every_column_on_held_out_draws() {
+    let _machine = shared_machine();
     let (_t, root) = tmp("compare-robust");
     let dir = root.join("compare");
     let out = run(
@@ -483,6 +498,7 @@ fn compare_robust_ranks_every_column_on_held_out_draws() {
 /// Slurm itself (sbatch, the array's scheduling, the dependency) is not available here.
 #[test]
 fn the_slurm_array_script_shards_a_sweep_that_merges_back() {
+    let _machine = shared_machine();
     let (_t, root) = tmp("sweep-slurm");
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/sweep-array.sbatch");
     let args = [
