@@ -1,6 +1,6 @@
 //! The docs name only what exists: README.md, ARCHITECTURE.md, BENCHMARKS.md and docs/*.md, each
 //! repository path they give (in a code span or as a link) and each Rust item path in a code
-//! span that starts with one of the workspace's library crates (`shared::ipc::RunId`,
+//! span that starts with one of the workspace's library crates (`ipc::RunId`,
 //! `plant::Plant::step`).
 //!
 //! What counts as a repository path: a link's target (relative to the doc, as a viewer follows
@@ -33,7 +33,6 @@ impl std::fmt::Display for Broken {
 }
 
 #[test]
-#[ignore = "docs are being updated for the new crate layout"]
 fn the_docs_name_only_files_and_items_that_exist() {
     let root = workspace();
     let broken = broken_references(&root);
