@@ -4,10 +4,9 @@
 //! the end-to-end tests share. The `plant` and `controller` crates, whose code the real-time
 //! processes run, do not depend on it, so they link neither `plotters` nor the font code.
 
-pub mod folder;
 pub mod plots;
 pub mod run_folder;
 pub mod summary;
 
-pub use folder::{run_directory, write_run, OutputOptions, RunFiles};
+pub use run_folder::write::{run_directory, write_run, OutputOptions, RunFiles};
 pub use summary::{optional_seconds, print_faults, print_summary};

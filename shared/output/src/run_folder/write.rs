@@ -1,5 +1,6 @@
-//! The files every run writes into its folder: report.json, trace.csv and the PNG plots.
+//! A run folder written: report.json, trace.csv and the PNG plots.
 
+use super::{REPORT_FILE, TRACE_FILE};
 use anyhow::Context;
 use contract::{Report, TraceRow};
 use std::path::{Path, PathBuf};
@@ -48,14 +49,14 @@ pub fn write_run(
 ) -> anyhow::Result<RunFiles> {
     let mut files = RunFiles {
         dir: dir.to_path_buf(),
-        report: dir.join("report.json"),
+        report: dir.join(REPORT_FILE),
         ..Default::default()
     };
     report
         .write(&files.report)
         .with_context(|| format!("cannot write {}", files.report.display()))?;
     if options.trace {
-        let path = dir.join("trace.csv");
+        let path = dir.join(TRACE_FILE);
         contract::trace::write_trace(&path, rows)
             .with_context(|| format!("cannot write {}", path.display()))?;
         files.trace = Some(path);
@@ -65,7 +66,7 @@ pub fn write_run(
             "{} / {} ({})",
             report.scenario, report.law, report.scheduler
         );
-        files.plots = super::plots::write_run_plots(dir, rows, &title)
+        files.plots = crate::plots::write_run_plots(dir, rows, &title)
             .with_context(|| format!("cannot write plots into {}", dir.display()))?;
     }
     Ok(files)

@@ -1,8 +1,9 @@
-//! The files of a run folder, read back: report.json, run.mcap, trace.csv and scenario.toml.
+//! A run folder read back: report.json, run.mcap, trace.csv and scenario.toml.
 //!
 //! `supervisor soak` checks every run's folder with these readers, and the end-to-end tests read
 //! the same files with them, so both agree on what a file says. Every error names the file.
 
+use super::{MCAP_FILE, REPORT_FILE, SCENARIO_FILE, TRACE_FILE};
 use contract::config::ConfigError;
 use contract::{Report, Scenario, TRACE_HEADER};
 use serde_json::Value;
@@ -10,14 +11,6 @@ use std::collections::BTreeMap;
 use std::ops::Index;
 use std::path::{Path, PathBuf};
 
-/// report.json: the outcome, metrics, timing, samples and faults of the run.
-pub const REPORT_FILE: &str = "report.json";
-/// run.mcap: every sample, gain set, event and timing record, one JSON message each.
-pub const MCAP_FILE: &str = "run.mcap";
-/// trace.csv: one row per control period, columns as in [`TRACE_HEADER`].
-pub const TRACE_FILE: &str = "trace.csv";
-/// scenario.toml: the scenario the run was given, resolved.
-pub const SCENARIO_FILE: &str = "scenario.toml";
 
 /// A run-folder file that cannot be read, or does not say what it should.
 #[derive(Debug, thiserror::Error)]
