@@ -21,7 +21,6 @@ fn readable_states(dir: &Path) -> Vec<serde_json::Value> {
         .expect("/state in the readable part of run.mcap")
 }
 
-
 #[test]
 fn sigkill_of_the_supervisor_stops_the_children_and_keeps_the_recording_up_to_its_last_flush() {
     let _machine = shared_machine();

@@ -1,8 +1,8 @@
 //! The 1 kHz process graph, end to end: the real supervisor, plant and controller binaries.
 
 use crate::common::*;
-use output::run_folder::Row;
 use contract::PlantOptions;
+use output::run_folder::Row;
 use std::time::Duration;
 
 #[test]

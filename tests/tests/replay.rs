@@ -4,10 +4,10 @@
 //! short replays its readable part.
 
 use crate::common::*;
+use contract::{GainSet, LawKind};
 use controller::Controller;
 use plant::RobotState;
 use serde_json::Value;
-use contract::{GainSet, LawKind};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 

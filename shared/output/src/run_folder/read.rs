@@ -11,7 +11,6 @@ use std::collections::BTreeMap;
 use std::ops::Index;
 use std::path::{Path, PathBuf};
 
-
 /// A run-folder file that cannot be read, or does not say what it should.
 #[derive(Debug, thiserror::Error)]
 pub enum RunFolderError {
