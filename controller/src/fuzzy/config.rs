@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use super::sets::SETS;
+use super::sets::{InputVariable, IntervalType2Gaussian, SETS};
 use super::type_reduction::TypeReduction;
 
 /// Names of the outputs in the order used by the internal arrays.
@@ -55,6 +55,16 @@ impl Default for InputVariableConfig {
 }
 
 impl InputVariableConfig {
+    /// The input variable this configures, as the scheduler evaluates it.
+    pub(super) fn input_variable(&self) -> InputVariable {
+        let sets = [self.n, self.z, self.p].map(|s| IntervalType2Gaussian {
+            centre: s.centre,
+            sigma_lower: s.sigma[0],
+            sigma_upper: s.sigma[1],
+        });
+        InputVariable::new(self.scale, self.clamp, sets)
+    }
+
     fn sets(&self) -> [(&'static str, &GaussianSetConfig); SETS] {
         [("N", &self.n), ("Z", &self.z), ("P", &self.p)]
     }

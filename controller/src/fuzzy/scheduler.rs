@@ -97,8 +97,8 @@ impl It2FuzzyScheduler {
         Ok(Self {
             config,
             inputs: [
-                InputVariable::new(&config.inputs.e_v),
-                InputVariable::new(&config.inputs.e_psi_dot),
+                config.inputs.e_v.input_variable(),
+                config.inputs.e_psi_dot.input_variable(),
             ],
             outputs: std::array::from_fn(|o| OutputVariable::new(outputs[o], o)),
         })

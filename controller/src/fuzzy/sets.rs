@@ -4,7 +4,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::config::InputVariableConfig;
 
 /// Sets per input and per output variable.
 pub const SETS: usize = 3;
@@ -83,18 +82,15 @@ pub(super) struct InputVariable {
 }
 
 impl InputVariable {
-    pub(super) fn new(config: &InputVariableConfig) -> Self {
-        let sets = [config.n, config.z, config.p].map(|s| IntervalType2Gaussian {
-            centre: s.centre,
-            sigma_lower: s.sigma[0],
-            sigma_upper: s.sigma[1],
-        });
+    /// An error divided by `scale` and judged by the sets N, Z, P; with `clamp`, the
+    /// normalised error is held within the outer centres.
+    pub(super) fn new(scale: f64, clamp: bool, sets: [IntervalType2Gaussian; SETS]) -> Self {
         let centres = sets.map(|s| s.centre);
         let lowest = centres.iter().copied().fold(f64::INFINITY, f64::min);
         let highest = centres.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         Self {
-            scale: config.scale,
-            clamp: config.clamp.then_some((lowest, highest)),
+            scale,
+            clamp: clamp.then_some((lowest, highest)),
             centres,
             log_coefficients: sets
                 .map(|s| [s.sigma_lower, s.sigma_upper].map(|sigma| -1.0 / (2.0 * sigma * sigma))),
@@ -125,11 +121,12 @@ impl InputVariable {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fuzzy::config::InputVariableConfig;
 
     #[test]
     fn memberships_are_the_gaussians_with_the_lower_inside_the_upper() {
         let config = InputVariableConfig::default();
-        let input = InputVariable::new(&config);
+        let input = config.input_variable();
         for i in 0..=80 {
             let x = -4.0 + 0.1 * f64::from(i);
             let got = input.log_memberships(x);
@@ -168,12 +165,12 @@ mod tests {
             scale: 2.0,
             ..InputVariableConfig::default()
         };
-        let free = InputVariable::new(&config);
+        let free = config.input_variable();
         assert_eq!(free.normalise(5.0), 2.5);
         assert_eq!(free.normalise(-5.0), -2.5);
         assert_eq!(free.normalise(f64::INFINITY), f64::INFINITY);
         config.clamp = true;
-        let clamped = InputVariable::new(&config);
+        let clamped = config.input_variable();
         assert_eq!(clamped.normalise(5.0), 1.0);
         assert_eq!(clamped.normalise(f64::NEG_INFINITY), -1.0);
         assert_eq!(clamped.normalise(1.0), 0.5);
