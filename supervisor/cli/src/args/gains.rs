@@ -100,3 +100,50 @@ fn run_id_of(run: &str) -> anyhow::Result<RunId> {
         .into()
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    struct Gains {
+        #[command(flatten)]
+        args: GainsArgs,
+    }
+
+    fn request(args: &[&str]) -> anyhow::Result<GainsRequest> {
+        let argv = ["gains", "--run", "r1"]
+            .into_iter()
+            .chain(args.iter().copied());
+        Gains::try_parse_from(argv).unwrap().args.request()
+    }
+
+    #[test]
+    fn the_request_carries_the_set_the_run_and_the_options() {
+        let sent = request(&["--gains", "455,497,0.004,0.003"]).unwrap();
+        assert_eq!(sent.run_id.to_string(), "r1");
+        assert_eq!(sent.gains, [455.0, 497.0, 0.004, 0.003]);
+        assert!(sent.bumpless);
+        assert_eq!(sent.timeout, Duration::from_millis(3000));
+        let raw = request(&[
+            "--gains",
+            "1,2,-3,0",
+            "--unchecked",
+            "--no-bumpless",
+            "--timeout-ms",
+            "50",
+        ])
+        .unwrap();
+        assert_eq!(raw.gains, [1.0, 2.0, -3.0, 0.0]);
+        assert!(!raw.bumpless);
+        assert_eq!(raw.timeout, Duration::from_millis(50));
+    }
+
+    #[test]
+    fn a_set_the_laws_refuse_is_refused_here_naming_the_flag() {
+        let err = request(&["--gains", "1,2,-3,0"]).unwrap_err();
+        let err = err.downcast_ref::<ConfigError>().unwrap();
+        assert!(err.field.starts_with("--gains"), "{err}");
+    }
+}

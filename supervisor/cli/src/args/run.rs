@@ -95,3 +95,80 @@ impl SupervisorRunArgs {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    struct Run {
+        #[command(flatten)]
+        args: SupervisorRunArgs,
+    }
+
+    fn plan(args: &[&str]) -> RunPlan {
+        let argv = std::iter::once("run").chain(args.iter().copied());
+        Run::try_parse_from(argv).unwrap().args.plan().unwrap()
+    }
+
+    #[test]
+    fn every_flag_reaches_its_field_of_the_plan() {
+        let defaults = plan(&[]);
+        assert_eq!(defaults.schedule.kind(), SchedulerKind::Fuzzy);
+        assert_eq!(defaults.stack.mode, Mode::Realtime);
+        assert_eq!(defaults.stack.controller, ControllerProgram::Ours);
+        assert!(defaults.stack.mcap && defaults.stack.live.is_none() && !defaults.stack.rt);
+        assert!(defaults.outputs.trace && defaults.outputs.plots);
+        assert_eq!(defaults.restart.max_restarts, DEFAULT_MAX_RESTARTS);
+        assert_eq!(defaults.restart.backoff, Duration::from_millis(20));
+
+        let given = plan(&[
+            "--fixed",
+            "--mode",
+            "lockstep",
+            "--duration",
+            "1.5",
+            "--out",
+            "/tmp/somewhere",
+            "--rt",
+            "--spin-us",
+            "30",
+            "--failsafe-after",
+            "9",
+            "--no-plots",
+            "--no-trace",
+            "--no-mcap",
+            "--max-restarts",
+            "5",
+            "--restart-backoff-ms",
+            "7",
+            "--controller-cmd",
+            "sh -c 'exec true'",
+        ]);
+        assert_eq!(given.schedule.kind(), SchedulerKind::Fixed);
+        assert_eq!(given.resolved.scenario.duration_s, 1.5);
+        let stack = &given.stack;
+        assert_eq!(stack.mode, Mode::Lockstep);
+        assert_eq!(
+            stack.out.as_deref(),
+            Some(std::path::Path::new("/tmp/somewhere"))
+        );
+        assert!(stack.rt && !stack.mcap);
+        assert_eq!((stack.spin_us, stack.failsafe_after), (30, 9));
+        assert_eq!(
+            stack.controller,
+            ControllerProgram::Foreign {
+                command: "sh -c 'exec true'".to_string(),
+                argv: vec!["sh".into(), "-c".into(), "exec true".into()],
+            }
+        );
+        assert!(!given.outputs.trace && !given.outputs.plots);
+        assert_eq!(given.restart.max_restarts, 5);
+        assert_eq!(given.restart.backoff, Duration::from_millis(7));
+
+        let live = plan(&["--live", "127.0.0.1:0", "--live-rate", "50"]);
+        let options = live.stack.live.unwrap();
+        assert_eq!((options.addr.port(), options.rate_hz), (0, Some(50.0)));
+    }
+}

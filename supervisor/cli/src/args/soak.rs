@@ -115,4 +115,47 @@ mod tests {
         assert!(err.reason.contains("kill-controller"), "{err}");
         assert_eq!(select_kinds(&[]).unwrap().len(), FAULT_KINDS.len());
     }
+
+    #[test]
+    fn the_plan_carries_every_flag() {
+        use clap::Parser;
+        #[derive(Debug, Parser)]
+        struct Soak {
+            #[command(flatten)]
+            args: SoakArgs,
+        }
+        let argv = [
+            "soak",
+            "--minutes",
+            "0.5",
+            "--run-duration",
+            "3",
+            "--seed",
+            "42",
+            "--kinds",
+            "drop-torque",
+            "--scenario",
+            "paper",
+            "--out",
+            "/tmp/soaks",
+            "--live",
+            "--live-rate",
+            "20",
+        ];
+        let plan = Soak::try_parse_from(argv).unwrap().args.plan().unwrap();
+        assert_eq!(
+            (plan.minutes, plan.run_duration_s, plan.seed),
+            (0.5, 3.0, 42)
+        );
+        assert_eq!(plan.scenario, "paper");
+        assert_eq!(
+            plan.out.as_deref(),
+            Some(std::path::Path::new("/tmp/soaks"))
+        );
+        let kinds: Vec<&str> = plan.kinds.iter().map(|&d| kind_name(d)).collect();
+        assert_eq!(kinds, ["drop-torque"]);
+        let live = plan.live.unwrap();
+        assert_eq!(live.addr.to_string(), super::super::live::DEFAULT_ADDR);
+        assert_eq!(live.rate_hz, Some(20.0));
+    }
 }
