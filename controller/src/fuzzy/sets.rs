@@ -4,7 +4,6 @@
 
 use serde::{Deserialize, Serialize};
 
-
 /// Sets per input and per output variable.
 pub const SETS: usize = 3;
 

@@ -1,6 +1,7 @@
 //! Drawing a described figure into a PNG: panels stacked over one shared x axis.
 
 use super::axes::{equal_aspect, Axis, LogScale};
+use super::frame::{Area, Frame};
 use super::legend::{draw_side_legend, legend_corner, side_legend_width, LegendEntry};
 use super::magnitude::magnitude_range;
 use super::panel::{Layout, MarkShape, Panel, Stroke};
@@ -11,13 +12,10 @@ use super::style::{
 use super::PlotError;
 use plotters::coord::ranged1d::{Ranged, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;
-use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
-
-pub(super) type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
 
 /// The two stacked panels over a shared time axis used by the run and overlay figures.
 pub(super) fn write_time_pair(
@@ -141,13 +139,6 @@ fn draw_panel(
         }
         (Axis::Log(a, b), Axis::Log(c, d)) => draw_in(area, panel, &frame, log(a, b), log(c, d)),
     }
-}
-
-pub(super) struct Frame<'s> {
-    pub(super) x: Axis,
-    pub(super) y: Axis,
-    x_desc: Option<&'s str>,
-    integer_x: bool,
 }
 
 fn draw_in<X, Y>(

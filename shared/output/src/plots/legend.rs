@@ -1,7 +1,7 @@
 //! Legends: the in-panel box, placed where it hides the least of the data, and the strip beside
 //! the panels that overlays of many runs use instead.
 
-use super::drawing::{Area, Frame};
+use super::frame::{Area, Frame};
 use super::panel::{Panel, Stroke};
 use super::style::{FONT, LEGEND_FONT, MARGIN};
 use super::PlotError;

@@ -18,6 +18,7 @@ mod decimation;
 mod drawing;
 mod figures;
 mod fonts;
+mod frame;
 mod legend;
 mod magnitude;
 mod panel;
