@@ -51,9 +51,11 @@ pub enum DisturbanceShape {
     Ramp,
 }
 
-/// One fault and when it strikes (simulated time, s).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// One fault and when it strikes (simulated time, s). Its kebab-case name is its `kind` in the
+/// plan and in report.json.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, strum::IntoStaticStr)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+#[strum(serialize_all = "kebab-case")]
 pub enum Fault {
     KillController {
         at_s: f64,
@@ -156,18 +158,7 @@ impl Fault {
 
     /// The kind as written in the plan and in report.json.
     pub fn name(&self) -> &'static str {
-        match self {
-            Fault::KillController { .. } => "kill-controller",
-            Fault::HangController { .. } => "hang-controller",
-            Fault::KillPlant { .. } => "kill-plant",
-            Fault::Disturbance { .. } => "disturbance",
-            Fault::SensorNoise { .. } => "sensor-noise",
-            Fault::SensorBias { .. } => "sensor-bias",
-            Fault::TorqueSaturation { .. } => "torque-saturation",
-            Fault::TorqueDeadband { .. } => "torque-deadband",
-            Fault::DropTorque { .. } => "drop-torque",
-            Fault::DelayTorque { .. } => "delay-torque",
-        }
+        self.into()
     }
 
     /// A fault that acts inside the plant (and so in `tuner sim`), not on a process.
@@ -272,7 +263,8 @@ pub const TRACKING_BAND: f64 = 0.02;
 pub const RECOVERY_HOLD_S: f64 = 0.02;
 
 /// What happened to a fault at a cycle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, strum::IntoStaticStr)]
+#[strum(serialize_all = "lowercase")]
 pub enum FaultTransition {
     Injected,
     Detected,
@@ -280,12 +272,9 @@ pub enum FaultTransition {
 }
 
 impl FaultTransition {
+    /// As `/faults` and the fault log name it.
     pub fn name(&self) -> &'static str {
-        match self {
-            FaultTransition::Injected => "injected",
-            FaultTransition::Detected => "detected",
-            FaultTransition::Recovered => "recovered",
-        }
+        self.into()
     }
 }
 
@@ -409,6 +398,64 @@ mod tests {
         let path = dir.path().join("faults.toml");
         std::fs::write(&path, text).unwrap();
         FaultPlan::load(&path, 10.0)
+    }
+
+    /// The name strum derives is the `kind` serde writes, for every variant.
+    #[test]
+    fn names_are_the_kinds_of_the_plan() {
+        let d = Some(1.0);
+        let faults = [
+            Fault::KillController { at_s: 0.0 },
+            Fault::HangController {
+                at_s: 0.0,
+                duration_s: 1.0,
+            },
+            Fault::KillPlant { at_s: 0.0 },
+            Fault::Disturbance {
+                at_s: 0.0,
+                shape: DisturbanceShape::Step,
+                value: [0.0; 2],
+                duration_s: d,
+            },
+            Fault::SensorNoise {
+                at_s: 0.0,
+                std: [0.0; 2],
+                seed: 0,
+                duration_s: d,
+            },
+            Fault::SensorBias {
+                at_s: 0.0,
+                value: [0.0; 2],
+                duration_s: d,
+            },
+            Fault::TorqueSaturation {
+                at_s: 0.0,
+                limit: [1.0; 2],
+                duration_s: d,
+            },
+            Fault::TorqueDeadband {
+                at_s: 0.0,
+                width: [0.0; 2],
+                duration_s: d,
+            },
+            Fault::DropTorque {
+                at_s: 0.0,
+                duration_s: 1.0,
+            },
+            Fault::DelayTorque {
+                at_s: 0.0,
+                delay_s: 0.1,
+                duration_s: 1.0,
+            },
+        ];
+        for fault in faults {
+            let written = serde_json::to_value(fault).unwrap();
+            assert_eq!(written["kind"], fault.name(), "{fault:?}");
+        }
+        let names: Vec<&str> = faults.iter().map(Fault::name).collect();
+        assert_eq!(names[0], "kill-controller");
+        assert_eq!(names[6], "torque-saturation");
+        assert_eq!(FaultTransition::Recovered.name(), "recovered");
     }
 
     #[test]

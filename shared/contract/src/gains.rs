@@ -4,6 +4,7 @@ use crate::config::{load_toml, parse_toml, ConfigError, FieldError};
 use crate::law::LawKind;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+use strum::{EnumCount, VariantArray};
 
 /// The four parameters of the macro variables (eq. 19) and their time constants (eq. 18).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -71,7 +72,6 @@ impl GainSet {
 
     /// Parses `k1,k2,t1,t2` as given on a command line.
     pub fn parse_list(text: &str) -> Result<Self, FieldError> {
-        let names = ["k1", "k2", "t1", "t2"];
         let parts: Vec<&str> = text.split(',').map(str::trim).collect();
         if parts.len() != 4 {
             return Err(FieldError::new(
@@ -83,10 +83,10 @@ impl GainSet {
             ));
         }
         let mut values = [0.0; 4];
-        for (i, part) in parts.iter().enumerate() {
-            values[i] = part
+        for ((value, part), field) in values.iter_mut().zip(&parts).zip(GainField::ALL) {
+            *value = part
                 .parse::<f64>()
-                .map_err(|_| FieldError::new(names[i], format!("`{part}` is not a number")))?;
+                .map_err(|_| FieldError::new(field.name(), format!("`{part}` is not a number")))?;
         }
         let gains = Self::from_array(values);
         gains.validate()?;
@@ -110,9 +110,25 @@ impl std::fmt::Display for GainSet {
     }
 }
 
-/// One of the four gains.
+/// One of the four gains; the discriminant indexes [`GainSet::to_array`] and is the field's
+/// code in a `GainSetRefused` event, the lower-case name is the one in gain files and on
+/// command lines.
 #[repr(u32)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    num_enum::TryFromPrimitive,
+    num_enum::IntoPrimitive,
+    strum::VariantArray,
+    strum::EnumCount,
+    strum::IntoStaticStr,
+    strum::Display,
+)]
+#[strum(serialize_all = "lowercase")]
 pub enum GainField {
     K1 = 0,
     K2 = 1,
@@ -121,23 +137,12 @@ pub enum GainField {
 }
 
 impl GainField {
-    /// In the order of [`GainSet::to_array`], which the discriminants index.
-    pub const ALL: [GainField; 4] = [GainField::K1, GainField::K2, GainField::T1, GainField::T2];
+    /// In the order of [`GainSet::to_array`].
+    pub const ALL: [GainField; GainField::COUNT] = crate::variant_array(GainField::VARIANTS);
 
     /// The name in gain files and on command lines.
-    pub const fn name(self) -> &'static str {
-        match self {
-            GainField::K1 => "k1",
-            GainField::K2 => "k2",
-            GainField::T1 => "t1",
-            GainField::T2 => "t2",
-        }
-    }
-}
-
-impl std::fmt::Display for GainField {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
+    pub fn name(self) -> &'static str {
+        self.into()
     }
 }
 
@@ -177,13 +182,9 @@ impl std::fmt::Display for GainRefusal {
                 "is {value}, below h/2 = {half} s: law `sc` sampled at h = {h_s} s is unstable there \
                  (it acts like explicit Euler with step h/{field}); use --law sc-discrete, which is stable for every value > 0",
                 half = 0.5 * h_s,
-                // Upper case without allocating: the controller formats this in its loop.
-                field = match self.field {
-                    GainField::K1 => "K1",
-                    GainField::K2 => "K2",
-                    GainField::T1 => "T1",
-                    GainField::T2 => "T2",
-                },
+                // The variant's own name is the upper-case symbol, formatted without allocating:
+                // the controller formats this in its loop.
+                field = format_args!("{:?}", self.field),
             ),
         }
     }

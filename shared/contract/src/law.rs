@@ -2,11 +2,24 @@
 //! run's `run.json` say. The laws themselves are the controller's; their gain limits are part of
 //! the gain-set contract ([`crate::gains::validate_gains`]).
 
-use std::fmt;
 use std::str::FromStr;
+use strum::{EnumCount, VariantArray};
 
-/// Which law turns the errors into torques.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+/// Which law turns the errors into torques; the kebab-case name is the one of `--law`,
+/// report.json and `run.json`.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    strum::VariantArray,
+    strum::EnumCount,
+    strum::IntoStaticStr,
+    strum::Display,
+)]
+#[strum(serialize_all = "kebab-case")]
 pub enum LawKind {
     /// The paper's law, eq. 27, evaluated once per period.
     Sc,
@@ -19,31 +32,24 @@ pub enum LawKind {
 }
 
 impl LawKind {
-    pub const ALL: [LawKind; 4] = [LawKind::Sc, LawKind::ScDiscrete, LawKind::Pi, LawKind::Smc];
+    pub const ALL: [LawKind; LawKind::COUNT] = crate::variant_array(LawKind::VARIANTS);
 
     pub fn name(&self) -> &'static str {
-        match self {
-            LawKind::Sc => "sc",
-            LawKind::ScDiscrete => "sc-discrete",
-            LawKind::Pi => "pi",
-            LawKind::Smc => "smc",
-        }
+        self.into()
     }
 }
 
-impl fmt::Display for LawKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
+/// By name, refusing others with the list of every name (the message `--law` shows).
 impl FromStr for LawKind {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         LawKind::ALL
             .into_iter()
             .find(|l| l.name() == s)
-            .ok_or_else(|| format!("unknown law `{s}`; expected one of sc, sc-discrete, pi, smc"))
+            .ok_or_else(|| {
+                let names: Vec<&str> = LawKind::ALL.iter().map(LawKind::name).collect();
+                format!("unknown law `{s}`; expected one of {}", names.join(", "))
+            })
     }
 }
 
@@ -56,6 +62,10 @@ mod tests {
         for law in LawKind::ALL {
             assert_eq!(law.name().parse::<LawKind>().unwrap(), law);
         }
-        assert!("lqr".parse::<LawKind>().is_err());
+        assert_eq!(
+            "lqr".parse::<LawKind>().unwrap_err(),
+            "unknown law `lqr`; expected one of sc, sc-discrete, pi, smc"
+        );
+        assert_eq!(LawKind::ScDiscrete.to_string(), "sc-discrete");
     }
 }

@@ -40,6 +40,30 @@ pub struct UnknownDiscriminant {
     pub value: u32,
 }
 
+/// Every code enum decodes with `num_enum`'s derived `TryFrom<u32>`; its error becomes this one
+/// error with the enum's name, so `?` gives readers one error type whichever enum failed.
+impl<E: num_enum::TryFromPrimitive<Primitive = u32>> From<num_enum::TryFromPrimitiveError<E>>
+    for UnknownDiscriminant
+{
+    fn from(e: num_enum::TryFromPrimitiveError<E>) -> Self {
+        Self {
+            type_name: E::NAME,
+            value: e.number,
+        }
+    }
+}
+
+/// Every variant of a fieldless enum, by value and in declaration order: strum's derived
+/// `VariantArray::VARIANTS` as an array of the derived `EnumCount::COUNT`, so an enum's `ALL`
+/// is one line and callers can iterate it by value or size arrays by it.
+pub const fn variant_array<E: Copy, const N: usize>(variants: &'static [E]) -> [E; N] {
+    assert!(variants.len() == N, "N is the enum's COUNT");
+    match variants.first_chunk::<N>() {
+        Some(all) => *all,
+        None => unreachable!(),
+    }
+}
+
 /// Exit codes of docs/DESIGN.md §7 for an error that reached a binary's edge: 2 for bad input (a
 /// [`ConfigError`] or [`FieldError`] anywhere in the chain), 1 for anything else.
 pub fn exit_code_for(err: &anyhow::Error) -> i32 {

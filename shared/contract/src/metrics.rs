@@ -5,6 +5,7 @@
 //! the first time after which |e| stays within 2 % of the reference's scale.
 
 use serde::{Deserialize, Serialize};
+use strum::{EnumCount, VariantArray};
 
 /// Per-channel results.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -56,9 +57,23 @@ impl TotalCriteria {
     }
 }
 
-/// The four error criteria of the paper (eq. 31-34).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+/// The four error criteria of the paper (eq. 31-34); the lower-case name is the one in
+/// report.json, tuned gain files and on command lines.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    Serialize,
+    Deserialize,
+    strum::VariantArray,
+    strum::EnumCount,
+    strum::IntoStaticStr,
+)]
 #[serde(rename_all = "lowercase")]
+#[strum(serialize_all = "lowercase")]
 pub enum Criterion {
     Ise,
     Itse,
@@ -67,20 +82,10 @@ pub enum Criterion {
 }
 
 impl Criterion {
-    pub const ALL: [Criterion; 4] = [
-        Criterion::Ise,
-        Criterion::Itse,
-        Criterion::Iae,
-        Criterion::Itae,
-    ];
+    pub const ALL: [Criterion; Criterion::COUNT] = crate::variant_array(Criterion::VARIANTS);
 
     pub fn name(&self) -> &'static str {
-        match self {
-            Criterion::Ise => "ise",
-            Criterion::Itse => "itse",
-            Criterion::Iae => "iae",
-            Criterion::Itae => "itae",
-        }
+        self.into()
     }
 }
 
@@ -357,6 +362,16 @@ impl MetricsAccumulator {
 mod tests {
     use super::*;
     use std::f64::consts::PI;
+
+    /// strum's name and serde's agree, so `--criterion` and report.json say the same.
+    #[test]
+    fn criterion_names_are_those_serde_writes() {
+        let names: Vec<&str> = Criterion::ALL.iter().map(Criterion::name).collect();
+        assert_eq!(names, ["ise", "itse", "iae", "itae"]);
+        for c in Criterion::ALL {
+            assert_eq!(serde_json::to_value(c).unwrap(), c.name());
+        }
+    }
 
     fn run(n: usize, span: f64, f: impl Fn(f64) -> f64) -> Metrics {
         let dt = span / n as f64;

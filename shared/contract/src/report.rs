@@ -6,8 +6,9 @@ use crate::rejection::RejectionCounts;
 use serde::{Deserialize, Serialize};
 
 /// How a run ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, strum::IntoStaticStr)]
 #[serde(rename_all = "lowercase")]
+#[strum(serialize_all = "lowercase")]
 pub enum Status {
     Completed,
     Singular,
@@ -18,12 +19,7 @@ pub enum Status {
 impl Status {
     /// As written in report.json.
     pub fn name(&self) -> &'static str {
-        match self {
-            Status::Completed => "completed",
-            Status::Singular => "singular",
-            Status::Diverged => "diverged",
-            Status::Aborted => "aborted",
-        }
+        self.into()
     }
 
     /// The process exit code for this outcome (DESIGN.md §7).
@@ -217,5 +213,23 @@ impl Report {
         [m.v, m.psi_dot]
             .iter()
             .all(|c| c.error_measures().iter().all(|v| v.is_finite()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn status_names_are_those_serde_writes() {
+        for (status, name) in [
+            (Status::Completed, "completed"),
+            (Status::Singular, "singular"),
+            (Status::Diverged, "diverged"),
+            (Status::Aborted, "aborted"),
+        ] {
+            assert_eq!(status.name(), name);
+            assert_eq!(serde_json::to_value(status).unwrap(), name);
+        }
     }
 }

@@ -203,17 +203,11 @@ mod tests {
             admit(&mut gate, torque(4, 5, [3.0, -2.0]), CONTROLLER, 5),
             Some([3.0, -2.0])
         );
-        assert_eq!(
-            gate.counts(),
-            RejectionCounts {
-                foreign: 1,
-                non_finite: 1,
-                beyond_limits: 1,
-                stale_state: 1,
-                future_state: 1,
-                repeated_seq: 1,
-            }
-        );
+        let mut one_of_each = RejectionCounts::default();
+        for reason in Rejection::ALL {
+            one_of_each.set(reason, 1);
+        }
+        assert_eq!(gate.counts(), one_of_each);
     }
 
     #[test]
