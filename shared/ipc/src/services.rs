@@ -10,6 +10,7 @@ use iceoryx2::prelude::*;
 use super::stale::{cleanup_stale_runs, restrict_management_segment};
 use super::waiting::TERMINATION;
 use super::{iox, IpcError, Role};
+use strum::{EnumCount, VariantArray};
 
 /// The iceoryx2 service variant used by every process: inter-process, single-threaded ports.
 pub type Svc = iceoryx2::service::ipc::Service;
@@ -89,8 +90,20 @@ impl std::str::FromStr for RunId {
     }
 }
 
-/// The four topics of the stack.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+/// The four topics of the stack; the lower-case name is the last component of the service
+/// name.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    strum::VariantArray,
+    strum::EnumCount,
+    strum::IntoStaticStr,
+)]
+#[strum(serialize_all = "lowercase")]
 pub enum Topic {
     /// Plant state samples.
     State,
@@ -104,16 +117,11 @@ pub enum Topic {
 
 impl Topic {
     /// Every topic.
-    pub const ALL: [Topic; 4] = [Topic::State, Topic::Torque, Topic::Gains, Topic::Events];
+    pub const ALL: [Topic; Topic::COUNT] = contract::variant_array(Topic::VARIANTS);
 
     /// Last component of the service name.
-    pub const fn as_str(self) -> &'static str {
-        match self {
-            Topic::State => "state",
-            Topic::Torque => "torque",
-            Topic::Gains => "gains",
-            Topic::Events => "events",
-        }
+    pub fn as_str(self) -> &'static str {
+        self.into()
     }
 }
 
@@ -196,6 +204,10 @@ mod tests {
         assert_eq!(
             service_name(&RunId::new("r1").unwrap(), Topic::Torque),
             "clmr/r1/torque"
+        );
+        assert_eq!(
+            Topic::ALL.map(Topic::as_str),
+            ["state", "torque", "gains", "events"]
         );
     }
 }

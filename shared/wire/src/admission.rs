@@ -14,6 +14,7 @@
 pub use contract::rejection::{Rejection, RejectionCounts};
 
 use crate::TorqueSample;
+use strum::EnumCount;
 
 /// Where a sample came from: its publisher (the iceoryx2 id in its header) and whether that
 /// publisher is the run's peer for this input (the IPC layer's `PublisherRule`).
@@ -123,7 +124,7 @@ impl TorqueAdmission {
 #[derive(Debug, Clone, Default)]
 pub struct Announcements {
     /// CLOCK_MONOTONIC ns of each reason's last announcement (0: never).
-    last_ns: [u64; Rejection::ALL.len()],
+    last_ns: [u64; Rejection::COUNT],
 }
 
 impl Announcements {

@@ -29,10 +29,22 @@ use super::{Role, UnknownDiscriminant};
 use contract::gains::{GainField, GainRefusal, GainSet, RefusalReason};
 use contract::rejection::Rejection;
 use iceoryx2::prelude::ZeroCopySend;
+use strum::{EnumCount, VariantArray};
 
 /// What an [`EventSample`] reports; the discriminant is its `kind` on the wire.
 #[repr(u32)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    num_enum::TryFromPrimitive,
+    num_enum::IntoPrimitive,
+    strum::VariantArray,
+    strum::EnumCount,
+)]
 pub enum EventKind {
     /// The plant created all its ports (handshake).
     PlantReady = 1,
@@ -75,39 +87,7 @@ pub enum EventKind {
 
 impl EventKind {
     /// Every kind, in discriminant order.
-    pub const ALL: [EventKind; 17] = [
-        EventKind::PlantReady,
-        EventKind::ControllerReady,
-        EventKind::SupervisorReady,
-        EventKind::Started,
-        EventKind::Stopped,
-        EventKind::LoopMemory,
-        EventKind::FailSafeEntered,
-        EventKind::FailSafeExited,
-        EventKind::GainSetApplied,
-        EventKind::GainSetRefused,
-        EventKind::Singular,
-        EventKind::Diverged,
-        EventKind::TorqueTimeout,
-        EventKind::Fault,
-        EventKind::FaultDetected,
-        EventKind::FaultRecovered,
-        EventKind::SamplesRejected,
-    ];
-}
-
-impl TryFrom<u32> for EventKind {
-    type Error = UnknownDiscriminant;
-
-    fn try_from(value: u32) -> Result<Self, Self::Error> {
-        EventKind::ALL
-            .into_iter()
-            .find(|k| *k as u32 == value)
-            .ok_or(UnknownDiscriminant {
-                type_name: "EventKind",
-                value,
-            })
-    }
+    pub const ALL: [EventKind; EventKind::COUNT] = contract::variant_array(EventKind::VARIANTS);
 }
 
 /// What a process's real-time loop did, sent with its [`Event::Stopped`]: `allocations` counts
@@ -240,10 +220,20 @@ pub struct RawEvent {
     pub values: [f64; 4],
 }
 
-/// Wire codes of [`RefusalReason`].
-const NOT_FINITE: u32 = 0;
-const NOT_POSITIVE: u32 = 1;
-const BELOW_HALF_PERIOD: u32 = 2;
+/// The wire codes of [`RefusalReason`], whose variants carry data and so no discriminant of
+/// their own; the enum has its name so an unknown code reads as "not a valid RefusalReason".
+mod refusal_code {
+    #[repr(u32)]
+    #[derive(
+        Debug, Clone, Copy, PartialEq, Eq, num_enum::TryFromPrimitive, num_enum::IntoPrimitive,
+    )]
+    pub enum RefusalReason {
+        NotFinite = 0,
+        NotPositive = 1,
+        BelowHalfPeriod = 2,
+    }
+}
+use refusal_code::RefusalReason as RefusalCode;
 
 impl Event {
     pub const fn kind(&self) -> EventKind {
@@ -362,10 +352,10 @@ impl Event {
                 role: r,
                 reason,
                 count,
-            } => (role(r), [reason as u32 as f64, count as f64, 0.0, 0.0]),
+            } => (role(r), [u32::from(reason) as f64, count as f64, 0.0, 0.0]),
         };
         RawEvent {
-            kind: self.kind() as u32,
+            kind: self.kind().into(),
             code,
             values,
         }
@@ -374,13 +364,12 @@ impl Event {
     /// Decodes the wire's numbers; an unknown kind, role or refusal code is an error.
     pub fn from_raw(raw: &RawEvent) -> Result<Event, UnknownDiscriminant> {
         let v = raw.values;
-        let role = || {
-            u32::try_from(raw.code)
-                .map_err(|_| UnknownDiscriminant {
-                    type_name: "Role",
-                    value: raw.code as u32,
-                })
-                .and_then(Role::try_from)
+        let role = || -> Result<Role, UnknownDiscriminant> {
+            let code = u32::try_from(raw.code).map_err(|_| UnknownDiscriminant {
+                type_name: "Role",
+                value: raw.code as u32,
+            })?;
+            Ok(Role::try_from(code)?)
         };
         let id = raw.code as u32 as u64;
         Ok(match EventKind::try_from(raw.kind)? {
@@ -463,7 +452,7 @@ impl Event {
 
 /// [`Event::GainSetRefused`]'s `values`, all finite.
 fn refusal_values(refusal: &GainRefusal) -> [f64; 4] {
-    let field = refusal.field as u32 as f64;
+    let field = u32::from(refusal.field) as f64;
     let value = refusal.value;
     let finite = if value.is_finite() {
         value
@@ -473,31 +462,36 @@ fn refusal_values(refusal: &GainRefusal) -> [f64; 4] {
         value.signum()
     };
     let (reason, h_s) = match refusal.reason {
-        RefusalReason::NotFinite => (NOT_FINITE, 0.0),
-        RefusalReason::NotPositive => (NOT_POSITIVE, 0.0),
-        RefusalReason::BelowHalfPeriod { h_s } => (BELOW_HALF_PERIOD, h_s),
+        RefusalReason::NotFinite => (RefusalCode::NotFinite, 0.0),
+        RefusalReason::NotPositive => (RefusalCode::NotPositive, 0.0),
+        RefusalReason::BelowHalfPeriod { h_s } => (RefusalCode::BelowHalfPeriod, h_s),
     };
-    [field, reason as f64, finite, h_s]
+    [field, u32::from(reason) as f64, finite, h_s]
+}
+
+/// The code a `values` slot carries: a whole number that fits a u32, else the slot's value
+/// cut to one, which names no variant.
+fn code<E>(slot: f64) -> Result<E, UnknownDiscriminant>
+where
+    E: num_enum::TryFromPrimitive<Primitive = u32, Error = num_enum::TryFromPrimitiveError<E>>,
+{
+    let code = slot as u32;
+    if code as f64 != slot {
+        return Err(UnknownDiscriminant {
+            type_name: E::NAME,
+            value: code,
+        });
+    }
+    Ok(E::try_from_primitive(code)?)
 }
 
 fn refusal_from(v: [f64; 4]) -> Result<GainRefusal, UnknownDiscriminant> {
-    let unknown = |type_name, v: f64| UnknownDiscriminant {
-        type_name,
-        value: v as u32,
-    };
-    let field = GainField::ALL
-        .into_iter()
-        .find(|f| *f as u32 as f64 == v[0])
-        .ok_or(unknown("GainField", v[0]))?;
-    let reason = [NOT_FINITE, NOT_POSITIVE, BELOW_HALF_PERIOD]
-        .into_iter()
-        .find(|r| *r as f64 == v[1])
-        .ok_or(unknown("RefusalReason", v[1]))?;
-    let (reason, value) = match reason {
-        NOT_FINITE if v[2] == 0.0 => (RefusalReason::NotFinite, f64::NAN),
-        NOT_FINITE => (RefusalReason::NotFinite, v[2].signum() * f64::INFINITY),
-        NOT_POSITIVE => (RefusalReason::NotPositive, v[2]),
-        _ => (RefusalReason::BelowHalfPeriod { h_s: v[3] }, v[2]),
+    let field: GainField = code(v[0])?;
+    let (reason, value) = match code(v[1])? {
+        RefusalCode::NotFinite if v[2] == 0.0 => (RefusalReason::NotFinite, f64::NAN),
+        RefusalCode::NotFinite => (RefusalReason::NotFinite, v[2].signum() * f64::INFINITY),
+        RefusalCode::NotPositive => (RefusalReason::NotPositive, v[2]),
+        RefusalCode::BelowHalfPeriod => (RefusalReason::BelowHalfPeriod { h_s: v[3] }, v[2]),
     };
     Ok(GainRefusal {
         field,
@@ -615,7 +609,7 @@ impl EventSample {
 
     /// The kind as an enum, or the raw value if unknown.
     pub fn kind(&self) -> Result<EventKind, UnknownDiscriminant> {
-        EventKind::try_from(self.kind)
+        Ok(EventKind::try_from(self.kind)?)
     }
 
     /// The raw `kind`, `code` and `values`, for serialisers of the wire layout (the recorder).
@@ -939,8 +933,23 @@ mod tests {
             )
             .event()
         };
-        assert!(refused([4.0, 0.0, 0.0, 0.0]).is_err(), "no fifth gain");
-        assert!(refused([0.0, 3.0, 0.0, 0.0]).is_err(), "no fourth reason");
+        let unknown = |type_name, value| Err(UnknownDiscriminant { type_name, value });
+        assert_eq!(
+            refused([4.0, 0.0, 0.0, 0.0]),
+            unknown("GainField", 4),
+            "no fifth gain"
+        );
+        assert_eq!(
+            refused([1.5, 0.0, 0.0, 0.0]),
+            unknown("GainField", 1),
+            "a whole code"
+        );
+        assert_eq!(refused([0.0, 3.0, 0.0, 0.0]), unknown("RefusalReason", 3));
+        assert_eq!(raw(EventKind::Diverged as u32, 7), unknown("Role", 7));
+        assert_eq!(
+            raw(EventKind::Started as u32, -1),
+            unknown("Role", u32::MAX)
+        );
     }
 
     #[test]

@@ -12,6 +12,7 @@
 //! can be computed across processes on one machine.
 
 use iceoryx2::prelude::ZeroCopySend;
+use strum::{EnumCount, VariantArray};
 
 pub use contract::UnknownDiscriminant;
 
@@ -23,9 +24,25 @@ pub use events::{Event, EventKind, EventSample, LoopMemory, LoopReport, RawEvent
 
 /// The processes of the stack. Events name the process they concern by its role (see [`Event`])
 /// and the IPC layer names every port a process creates after it, so that peers can be found
-/// in the services' dynamic configuration.
+/// in the services' dynamic configuration: the discriminant is its code on the wire, the
+/// lower-case name that of its node and ports.
 #[repr(u32)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    num_enum::TryFromPrimitive,
+    num_enum::IntoPrimitive,
+    strum::VariantArray,
+    strum::EnumCount,
+    strum::IntoStaticStr,
+    strum::EnumString,
+    strum::Display,
+)]
+#[strum(serialize_all = "lowercase")]
 pub enum Role {
     /// The plant: integrates the dynamics and is the loop's clock.
     Plant = 0,
@@ -36,16 +53,11 @@ pub enum Role {
 }
 
 impl Role {
-    /// Every role, in start-up order of a normal launch.
-    pub const ALL: [Role; 3] = [Role::Supervisor, Role::Controller, Role::Plant];
+    pub const ALL: [Role; Role::COUNT] = contract::variant_array(Role::VARIANTS);
 
     /// Lower-case name, used for node and port names.
-    pub const fn as_str(self) -> &'static str {
-        match self {
-            Role::Plant => "plant",
-            Role::Controller => "controller",
-            Role::Supervisor => "supervisor",
-        }
+    pub fn as_str(self) -> &'static str {
+        self.into()
     }
 
     /// The ready event this role publishes once all its ports exist.
@@ -54,44 +66,6 @@ impl Role {
             Role::Plant => EventKind::PlantReady,
             Role::Controller => EventKind::ControllerReady,
             Role::Supervisor => EventKind::SupervisorReady,
-        }
-    }
-}
-
-impl TryFrom<u32> for Role {
-    type Error = UnknownDiscriminant;
-
-    fn try_from(value: u32) -> Result<Self, Self::Error> {
-        match value {
-            0 => Ok(Role::Plant),
-            1 => Ok(Role::Controller),
-            2 => Ok(Role::Supervisor),
-            v => Err(UnknownDiscriminant {
-                type_name: "Role",
-                value: v,
-            }),
-        }
-    }
-}
-
-impl std::fmt::Display for Role {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-impl std::str::FromStr for Role {
-    type Err = UnknownDiscriminant;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "plant" => Ok(Role::Plant),
-            "controller" => Ok(Role::Controller),
-            "supervisor" => Ok(Role::Supervisor),
-            _ => Err(UnknownDiscriminant {
-                type_name: "Role",
-                value: u32::MAX,
-            }),
         }
     }
 }
@@ -183,7 +157,9 @@ pub struct TorqueSample {
 
 /// Where a gain set came from ([`GainSample::source`]).
 #[repr(u32)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, num_enum::TryFromPrimitive, num_enum::IntoPrimitive,
+)]
 pub enum GainSource {
     /// A gain-set file or the command line.
     FileOrCli = 0,
@@ -191,22 +167,6 @@ pub enum GainSource {
     Fuzzy = 1,
     /// A grey-wolf tuner result.
     Gwo = 2,
-}
-
-impl TryFrom<u32> for GainSource {
-    type Error = UnknownDiscriminant;
-
-    fn try_from(value: u32) -> Result<Self, Self::Error> {
-        match value {
-            0 => Ok(GainSource::FileOrCli),
-            1 => Ok(GainSource::Fuzzy),
-            2 => Ok(GainSource::Gwo),
-            v => Err(UnknownDiscriminant {
-                type_name: "GainSource",
-                value: v,
-            }),
-        }
-    }
 }
 
 /// A gain-set handover from the supervisor to the controller, published on `gains`.
@@ -236,7 +196,7 @@ impl GainSample {
 
     /// The source as an enum, or the raw value if unknown.
     pub fn source(&self) -> Result<GainSource, UnknownDiscriminant> {
-        GainSource::try_from(self.source)
+        Ok(GainSource::try_from(self.source)?)
     }
 }
 
@@ -285,6 +245,25 @@ mod tests {
                 "clmr::wire::EventSample::v1"
             );
         }
+    }
+
+    #[test]
+    fn gain_sources_decode_from_their_codes() {
+        let gains = |source| GainSample {
+            source,
+            ..Default::default()
+        };
+        assert_eq!(gains(0).source(), Ok(GainSource::FileOrCli));
+        assert_eq!(gains(2).source(), Ok(GainSource::Gwo));
+        assert_eq!(
+            gains(3).source(),
+            Err(UnknownDiscriminant {
+                type_name: "GainSource",
+                value: 3
+            })
+        );
+        assert_eq!(u32::from(GainSource::Fuzzy), 1);
+        assert_eq!(Role::Controller.to_string(), "controller");
     }
 
     #[test]
