@@ -15,7 +15,8 @@ previous state (CLMR_AWAIT_SCHEDULED_GAINS=1), answers the newest state in realt
 the final state or SIGTERM sends its Stopped event and exits 0.
 
 `sc_controller.py --print-layout` prints the ctypes layouts in the format of
-shared::contract::wire::layout::layout_text, for the test that compares them with the Rust.
+wire::layout::layout_text, for the test that compares them with the Rust (without Python,
+shared/wire/tests/copies.rs reads the structs and constants below from this file).
 """
 
 import ctypes
@@ -127,7 +128,7 @@ NOT_FINITE, NOT_POSITIVE, BELOW_HALF_PERIOD = 0, 1, 2
 
 
 def print_layout():
-    """The layouts as shared::contract::wire::layout::layout_text prints them."""
+    """The layouts as wire::layout::layout_text prints them."""
     names = {c_u64: "u64", c_i64: "i64", c_u32: "u32", c_i32: "i32", c_f64: "f64", c_u8: "u8"}
     for t in (StateSample, TorqueSample, GainSample, EventSample):
         print(f"{t.type_name()} {ctypes.sizeof(t)} {ctypes.alignment(t)}")
@@ -186,7 +187,7 @@ class Model:
 
 
 def gain_refusal(gains, dt):
-    """None, or (field, reason, value, h) as shared::contract::gains::validate_gains for `sc`."""
+    """None, or (field, reason, value, h) as contract::gains::validate_gains for `sc`."""
     for field, value in enumerate(gains):
         if not math.isfinite(value):
             return (field, NOT_FINITE, value, 0.0)
@@ -257,7 +258,7 @@ def monotonic_ns():
     return time.clock_gettime_ns(time.CLOCK_MONOTONIC)
 
 
-# shared/src/ipc/qos.rs: (history, buffer, max publishers); the rest is common.
+# shared/ipc/src/qos.rs: (history, buffer, max publishers); the rest is common.
 QOS = {
     "state": (0, 1024, 2),
     "torque": (0, 1024, 4),
@@ -393,7 +394,7 @@ def finite_for_the_wire(value):
     return 0.0 if math.isnan(value) else math.copysign(1.0, value)
 
 
-# --- The loop: controller/src/process.rs `ControllerLoop` -----------------------------------
+# --- The loop: controller/process/src/lib.rs `ControllerLoop` ------------------------------
 
 SCHEDULED_GAINS_TIMEOUT_NS = 2_000_000_000
 TERMINATION = {"requested": False}

@@ -1,18 +1,22 @@
 //! The wire payloads' layout as a table: type name, size, alignment and every field's offset,
-//! type and unit, taken from the structs themselves (`offset_of!`, `size_of`). docs/WIRE.md
-//! quotes [`layout_markdown`] and a test checks that it still does, so the contract a foreign
-//! controller is written from cannot drift from the Rust; the Python example prints
-//! [`layout_text`] from its ctypes mirrors and the end-to-end test compares the two.
+//! type and unit, taken from the structs themselves: offsets from `offset_of!`, sizes from
+//! `size_of`, element types and counts from the fields' Rust types, and a field missing from
+//! the table fails to compile. Only the units are written here. docs/WIRE.md quotes
+//! [`layout_markdown`] and the Python example mirrors the structs in ctypes; the tests in
+//! `tests/copies.rs` hold both to this table, and the Python example's `--print-layout` is
+//! compared with [`layout_text`] end to end.
 
-use super::{EventSample, GainSample, StateSample, TorqueSample, EVENT_TEXT_LEN};
+use super::{EventSample, GainSample, StateSample, TorqueSample};
 use iceoryx2::prelude::ZeroCopySend;
-use std::mem::{align_of, offset_of, size_of};
+use std::mem::{align_of, size_of};
 
 /// One field: where it is, what it is, in which unit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FieldLayout {
     pub name: &'static str,
     pub offset: usize,
+    /// Bytes, `size_of` the field's type.
+    pub size: usize,
     /// The element type (`u64`, `i64`, `u32`, `i32`, `f64`, `u8`).
     pub element: &'static str,
     /// Elements: 1 for a scalar, n for an array `[element; n]`.
@@ -21,15 +25,6 @@ pub struct FieldLayout {
 }
 
 impl FieldLayout {
-    pub fn size(&self) -> usize {
-        let element = match self.element {
-            "u8" => 1,
-            "u32" | "i32" => 4,
-            _ => 8,
-        };
-        element * self.count
-    }
-
     /// `u64`, or `f64[5]` for an array.
     pub fn type_text(&self) -> String {
         if self.count == 1 {
@@ -52,16 +47,45 @@ pub struct PayloadLayout {
     pub fields: Vec<FieldLayout>,
 }
 
-macro_rules! field {
-    ($t:ty, $f:ident, $el:literal, $n:expr, $unit:literal) => {
-        FieldLayout {
-            name: stringify!($f),
-            offset: offset_of!($t, $f),
-            element: $el,
-            count: $n,
-            unit: $unit,
+/// A type a wire field may have: a number, or an array of numbers, as a foreign reader
+/// declares it.
+trait FieldType {
+    /// The element's name, as Rust spells it.
+    const ELEMENT: &'static str;
+    /// 1 for a number, n for an array of n.
+    const COUNT: usize;
+}
+
+macro_rules! numbers {
+    ($($t:ty),*) => {$(
+        impl FieldType for $t {
+            const ELEMENT: &'static str = stringify!($t);
+            const COUNT: usize = 1;
         }
-    };
+        impl<const N: usize> FieldType for [$t; N] {
+            const ELEMENT: &'static str = stringify!($t);
+            const COUNT: usize = N;
+        }
+    )*};
+}
+
+numbers!(u64, i64, u32, i32, f64, u8);
+
+/// The layout of `field`, whose type the accessor gives.
+fn field<S, F: FieldType>(
+    name: &'static str,
+    offset: usize,
+    _: fn(&S) -> &F,
+    unit: &'static str,
+) -> FieldLayout {
+    FieldLayout {
+        name,
+        offset,
+        size: size_of::<F>(),
+        element: F::ELEMENT,
+        count: F::COUNT,
+        unit,
+    }
 }
 
 fn type_name<T: ZeroCopySend>() -> &'static str {
@@ -69,149 +93,74 @@ fn type_name<T: ZeroCopySend>() -> &'static str {
     unsafe { <T as ZeroCopySend>::type_name() }
 }
 
+/// The layout of a wire struct from its fields in memory order, each with its unit. The
+/// struct pattern names every field, so one added to the struct and not here (or one here and
+/// not in the struct) is a compile error.
+macro_rules! payload {
+    ($t:ident { $($f:ident: $unit:expr),* $(,)? }) => {{
+        let _every_field = |$t { $($f: _),* }: $t| ();
+        PayloadLayout {
+            rust: stringify!($t),
+            type_name: type_name::<$t>(),
+            size: size_of::<$t>(),
+            align: align_of::<$t>(),
+            fields: vec![$(field(
+                stringify!($f),
+                std::mem::offset_of!($t, $f),
+                |s: &$t| &s.$f,
+                $unit,
+            )),*],
+        }
+    }};
+}
+
 /// The four payloads, in the order of the topics (state, torque, gains, events).
 pub fn payload_layouts() -> Vec<PayloadLayout> {
     vec![
-        PayloadLayout {
-            rust: "StateSample",
-            type_name: type_name::<StateSample>(),
-            size: size_of::<StateSample>(),
-            align: align_of::<StateSample>(),
-            fields: vec![
-                field!(
-                    StateSample,
-                    seq,
-                    "u64",
-                    1,
-                    "per-publisher count, +1 per sample"
-                ),
-                field!(StateSample, step, "u64", 1, "cycle index k (t = k·h)"),
-                field!(StateSample, t_s, "f64", 1, "s"),
-                field!(StateSample, q, "f64", 5, "x m, y m, θ rad, ψ rad, φ rad"),
-                field!(StateSample, v, "f64", 2, "v m/s, ψ̇ rad/s (true)"),
-                field!(
-                    StateSample,
-                    sensed_v,
-                    "f64",
-                    2,
-                    "v m/s, ψ̇ rad/s (what the law uses)"
-                ),
-                field!(StateSample, d, "f64", 2, "disturbance at t_s, m/s², rad/s²"),
-                field!(StateSample, publish_ns, "u64", 1, "CLOCK_MONOTONIC ns"),
-                field!(StateSample, wake_lateness_ns, "i64", 1, "ns"),
-                field!(StateSample, missed_cycles, "u32", 1, "cumulative count"),
-                field!(StateSample, failsafe, "u32", 1, "1 while the plant brakes"),
-                field!(
-                    StateSample,
-                    flags,
-                    "u32",
-                    1,
-                    "bit 0 final, 1 singular, 2 diverged"
-                ),
-            ],
-        },
-        PayloadLayout {
-            rust: "TorqueSample",
-            type_name: type_name::<TorqueSample>(),
-            size: size_of::<TorqueSample>(),
-            align: align_of::<TorqueSample>(),
-            fields: vec![
-                field!(TorqueSample, seq, "u64", 1, "per-publisher count, from 0"),
-                field!(
-                    TorqueSample,
-                    state_seq,
-                    "u64",
-                    1,
-                    "seq of the state answered"
-                ),
-                field!(TorqueSample, tau, "f64", 2, "τ1, τ2 N·m"),
-                field!(
-                    TorqueSample,
-                    sigma,
-                    "f64",
-                    2,
-                    "σ1 m, σ2 rad (eq. 19: k∘e + ∫e)"
-                ),
-                field!(TorqueSample, e, "f64", 2, "e_v m/s, e_ψ̇ rad/s (eq. 24)"),
-                field!(TorqueSample, gains, "f64", 4, "k1 s, k2 s, t1 s, t2 s used"),
-                field!(
-                    TorqueSample,
-                    gain_set_id,
-                    "u64",
-                    1,
-                    "id of those gains (0: initial)"
-                ),
-                field!(
-                    TorqueSample,
-                    state_publish_ns,
-                    "u64",
-                    1,
-                    "the state's publish_ns"
-                ),
-                field!(
-                    TorqueSample,
-                    receive_ns,
-                    "u64",
-                    1,
-                    "CLOCK_MONOTONIC ns, state taken"
-                ),
-                field!(
-                    TorqueSample,
-                    publish_ns,
-                    "u64",
-                    1,
-                    "CLOCK_MONOTONIC ns, just before send"
-                ),
-                field!(TorqueSample, compute_ns, "u64", 1, "ns in the law"),
-            ],
-        },
-        PayloadLayout {
-            rust: "GainSample",
-            type_name: type_name::<GainSample>(),
-            size: size_of::<GainSample>(),
-            align: align_of::<GainSample>(),
-            fields: vec![
-                field!(
-                    GainSample,
-                    id,
-                    "u64",
-                    1,
-                    "gain-set id = per-publisher count, from 1"
-                ),
-                field!(GainSample, gains, "f64", 4, "k1, k2, t1, t2 (s)"),
-                field!(GainSample, bumpless, "u32", 1, "1: keep σ continuous"),
-                field!(GainSample, source, "u32", 1, "0 file/CLI, 1 fuzzy, 2 GWO"),
-                field!(GainSample, publish_ns, "u64", 1, "CLOCK_MONOTONIC ns"),
-                field!(
-                    GainSample,
-                    state_seq,
-                    "u64",
-                    1,
-                    "state it was computed from, or 2⁶⁴−1"
-                ),
-            ],
-        },
-        PayloadLayout {
-            rust: "EventSample",
-            type_name: type_name::<EventSample>(),
-            size: size_of::<EventSample>(),
-            align: align_of::<EventSample>(),
-            fields: vec![
-                field!(EventSample, seq, "u64", 1, "per-publisher count, from 0"),
-                field!(EventSample, kind, "u32", 1, "EventKind"),
-                field!(EventSample, code, "i32", 1, "per kind"),
-                field!(
-                    EventSample,
-                    t_s,
-                    "f64",
-                    1,
-                    "s (simulated), 0 before the run"
-                ),
-                field!(EventSample, publish_ns, "u64", 1, "CLOCK_MONOTONIC ns"),
-                field!(EventSample, values, "f64", 4, "per kind"),
-                field!(EventSample, text, "u8", EVENT_TEXT_LEN, "UTF-8, NUL-padded"),
-            ],
-        },
+        payload!(StateSample {
+            seq: "per-publisher count, +1 per sample",
+            step: "cycle index k (t = k·h)",
+            t_s: "s",
+            q: "x m, y m, θ rad, ψ rad, φ rad",
+            v: "v m/s, ψ̇ rad/s (true)",
+            sensed_v: "v m/s, ψ̇ rad/s (what the law uses)",
+            d: "disturbance at t_s, m/s², rad/s²",
+            publish_ns: "CLOCK_MONOTONIC ns",
+            wake_lateness_ns: "ns",
+            missed_cycles: "cumulative count",
+            failsafe: "1 while the plant brakes",
+            flags: "bit 0 final, 1 singular, 2 diverged",
+        }),
+        payload!(TorqueSample {
+            seq: "per-publisher count, from 0",
+            state_seq: "seq of the state answered",
+            tau: "τ1, τ2 N·m",
+            sigma: "σ1 m, σ2 rad (eq. 19: k∘e + ∫e)",
+            e: "e_v m/s, e_ψ̇ rad/s (eq. 24)",
+            gains: "k1 s, k2 s, t1 s, t2 s used",
+            gain_set_id: "id of those gains (0: initial)",
+            state_publish_ns: "the state's publish_ns",
+            receive_ns: "CLOCK_MONOTONIC ns, state taken",
+            publish_ns: "CLOCK_MONOTONIC ns, just before send",
+            compute_ns: "ns in the law",
+        }),
+        payload!(GainSample {
+            id: "gain-set id = per-publisher count, from 1",
+            gains: "k1, k2, t1, t2 (s)",
+            bumpless: "1: keep σ continuous",
+            source: "0 file/CLI, 1 fuzzy, 2 GWO",
+            publish_ns: "CLOCK_MONOTONIC ns",
+            state_seq: "state it was computed from, or 2⁶⁴−1",
+        }),
+        payload!(EventSample {
+            seq: "per-publisher count, from 0",
+            kind: "EventKind",
+            code: "per kind",
+            t_s: "s (simulated), 0 before the run",
+            publish_ns: "CLOCK_MONOTONIC ns",
+            values: "per kind",
+            text: "UTF-8, NUL-padded",
+        }),
     ]
 }
 
@@ -267,7 +216,7 @@ mod tests {
                     "{}::{} is not right after its predecessor",
                     p.rust, f.name
                 );
-                end = f.offset + f.size();
+                end = f.offset + f.size;
             }
             assert!(
                 end <= p.size && p.size - end < p.align,
@@ -277,15 +226,5 @@ mod tests {
             );
             assert_eq!(p.align, 8, "{}", p.rust);
         }
-    }
-
-    #[test]
-    fn docs_wire_quotes_the_table() {
-        let wire = include_str!("../../../docs/WIRE.md");
-        let table = layout_markdown();
-        assert!(
-            wire.contains(&table),
-            "docs/WIRE.md does not quote the layout table; paste this:\n{table}"
-        );
     }
 }
