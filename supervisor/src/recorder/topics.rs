@@ -1,6 +1,8 @@
 //! The recorded topics: what can be recorded ([`Record`]), one message type per topic built from
 //! its wire sample, and the topic table whose JSON Schemas are derived from those same types, so
-//! the schema in `run.mcap` is by construction what its messages hold.
+//! the schema in `run.mcap` is by construction what its messages hold. Each message field is
+//! declared once, with the expression that fills it from the sample (`topic_message!`), and a
+//! test sets every element of every wire field in turn to prove each reaches the recording.
 //!
 //! Arrays of the wire structs are flattened (`/state.v`, `/torque.tau1`) so that plot paths
 //! address every value directly; nanosecond durations become microseconds (`*_us`); enum
@@ -160,310 +162,214 @@ pub trait TopicMessage: Serialize + JsonSchema {
     const TOPIC: &'static str;
 }
 
-/// Plant state, one per cycle
-#[derive(Serialize, JsonSchema, Clone, Copy, Debug, PartialEq)]
-#[schemars(rename = "clmr.State", deny_unknown_fields)]
-pub struct StateMessage {
-    /// Per-publisher sequence number, +1 per sample: a gap means lost samples
-    pub seq: u64,
-    /// Cycle index k; jumps over missed cycles
-    pub step: u64,
-    /// Simulated time (s)
-    pub t_s: FiniteOrNull,
-    /// Position x (m)
-    pub x: FiniteOrNull,
-    /// Position y (m)
-    pub y: FiniteOrNull,
-    /// Heading theta (rad)
-    pub theta: FiniteOrNull,
-    /// Steering angle psi (rad)
-    pub psi: FiniteOrNull,
-    /// Wheel rotation angle phi (rad)
-    pub phi: FiniteOrNull,
-    /// Forward velocity v (m/s)
-    pub v: FiniteOrNull,
-    /// Steering velocity psi_dot (rad/s)
-    pub psi_dot: FiniteOrNull,
-    /// Forward velocity as sensed (m/s)
-    pub sensed_v: FiniteOrNull,
-    /// Steering velocity as sensed (rad/s)
-    pub sensed_psi_dot: FiniteOrNull,
-    /// Disturbance on the v channel
-    pub d1: FiniteOrNull,
-    /// Disturbance on the psi_dot channel
-    pub d2: FiniteOrNull,
-    /// CLOCK_MONOTONIC ns just before the sample was sent
-    pub publish_ns: u64,
-    /// Wake lateness of the plant for this cycle (µs, < 0 early)
-    pub wake_lateness_us: FiniteOrNull,
-    /// Cycles missed so far
-    pub missed_cycles: u32,
-    /// 1 while in fail-safe
-    pub failsafe: u32,
-    /// Flags: 1 final, 2 singular, 4 diverged
-    pub flags: u32,
+/// Declares a topic's message, named `$schema` in the recording, each field once: its doc (the
+/// schema's description), its type and the expression that fills it from the recorded value
+/// `$from`, counting non-finite floats in `$nulls`; so the struct, its schema and its
+/// constructor cannot disagree. Every field is required and no other allowed.
+macro_rules! topic_message {
+    (
+        $(#[doc = $doc:literal])*
+        $name:ident$(<$lt:lifetime>)? as $schema:tt on $topic:literal,
+        new($from:ident: &$src:ty, $nulls:ident) {
+            $($(#[$field_attr:meta])* $field:ident: $ty:ty = $value:expr,)*
+        }
+    ) => {
+        $(#[doc = $doc])*
+        #[derive(Serialize, JsonSchema, Clone, Copy, Debug, PartialEq)]
+        #[schemars(rename = $schema, deny_unknown_fields)]
+        pub struct $name$(<$lt>)? {
+            $($(#[$field_attr])* pub $field: $ty,)*
+        }
+
+        impl$(<$lt>)? $name$(<$lt>)? {
+            /// The message of the recorded value, its non-finite floats counted in `nulls`.
+            pub fn new($from: &$($lt)? $src, $nulls: &mut NullCount) -> Self {
+                Self {
+                    $($field: $value,)*
+                }
+            }
+        }
+
+        impl$(<$lt>)? TopicMessage for $name$(<$lt>)? {
+            const TOPIC: &'static str = $topic;
+        }
+    };
 }
 
-impl StateMessage {
-    /// The message of `s`, its non-finite floats counted in `nulls`.
-    pub fn new(s: &StateSample, nulls: &mut NullCount) -> Self {
-        let [x, y, theta, psi, phi] = nulls.all_finite_or_null(s.q);
-        let [v, psi_dot] = nulls.all_finite_or_null(s.v);
-        let [sensed_v, sensed_psi_dot] = nulls.all_finite_or_null(s.sensed_v);
-        let [d1, d2] = nulls.all_finite_or_null(s.d);
-        Self {
-            seq: s.seq,
-            step: s.step,
-            t_s: nulls.finite_or_null(s.t_s),
-            x,
-            y,
-            theta,
-            psi,
-            phi,
-            v,
-            psi_dot,
-            sensed_v,
-            sensed_psi_dot,
-            d1,
-            d2,
-            publish_ns: s.publish_ns,
-            wake_lateness_us: nulls.finite_or_null(s.wake_lateness_ns as f64 / 1e3),
-            missed_cycles: s.missed_cycles,
-            failsafe: s.failsafe,
-            flags: s.flags,
-        }
+topic_message! {
+    /// Plant state, one per cycle
+    StateMessage as "clmr.State" on "/state",
+    new(s: &StateSample, nulls) {
+        /// Per-publisher sequence number, +1 per sample: a gap means lost samples
+        seq: u64 = s.seq,
+        /// Cycle index k; jumps over missed cycles
+        step: u64 = s.step,
+        /// Simulated time (s)
+        t_s: FiniteOrNull = nulls.finite_or_null(s.t_s),
+        /// Position x (m)
+        x: FiniteOrNull = nulls.finite_or_null(s.q[0]),
+        /// Position y (m)
+        y: FiniteOrNull = nulls.finite_or_null(s.q[1]),
+        /// Heading theta (rad)
+        theta: FiniteOrNull = nulls.finite_or_null(s.q[2]),
+        /// Steering angle psi (rad)
+        psi: FiniteOrNull = nulls.finite_or_null(s.q[3]),
+        /// Wheel rotation angle phi (rad)
+        phi: FiniteOrNull = nulls.finite_or_null(s.q[4]),
+        /// Forward velocity v (m/s)
+        v: FiniteOrNull = nulls.finite_or_null(s.v[0]),
+        /// Steering velocity psi_dot (rad/s)
+        psi_dot: FiniteOrNull = nulls.finite_or_null(s.v[1]),
+        /// Forward velocity as sensed (m/s)
+        sensed_v: FiniteOrNull = nulls.finite_or_null(s.sensed_v[0]),
+        /// Steering velocity as sensed (rad/s)
+        sensed_psi_dot: FiniteOrNull = nulls.finite_or_null(s.sensed_v[1]),
+        /// Disturbance on the v channel
+        d1: FiniteOrNull = nulls.finite_or_null(s.d[0]),
+        /// Disturbance on the psi_dot channel
+        d2: FiniteOrNull = nulls.finite_or_null(s.d[1]),
+        /// CLOCK_MONOTONIC ns just before the sample was sent
+        publish_ns: u64 = s.publish_ns,
+        /// Wake lateness of the plant for this cycle (µs, < 0 early)
+        wake_lateness_us: FiniteOrNull = nulls.finite_or_null(s.wake_lateness_ns as f64 / 1e3),
+        /// Cycles missed so far
+        missed_cycles: u32 = s.missed_cycles,
+        /// 1 while in fail-safe
+        failsafe: u32 = s.failsafe,
+        /// Flags: 1 final, 2 singular, 4 diverged
+        flags: u32 = s.flags,
     }
 }
 
-impl TopicMessage for StateMessage {
-    const TOPIC: &'static str = "/state";
-}
-
-/// Controller answer to one state
-#[derive(Serialize, JsonSchema, Clone, Copy, Debug, PartialEq)]
-#[schemars(rename = "clmr.Torque", deny_unknown_fields)]
-pub struct TorqueMessage {
-    /// Per-publisher sequence number, +1 per sample: a gap means lost samples
-    pub seq: u64,
-    /// seq of the answered state
-    pub state_seq: u64,
-    /// Drive torque tau1 (N m)
-    pub tau1: FiniteOrNull,
-    /// Steering torque tau2 (N m)
-    pub tau2: FiniteOrNull,
-    /// Macro variable sigma1 (v channel)
-    pub sigma1: FiniteOrNull,
-    /// Macro variable sigma2 (psi_dot channel)
-    pub sigma2: FiniteOrNull,
-    /// Velocity error (m/s)
-    pub e_v: FiniteOrNull,
-    /// Steering velocity error (rad/s)
-    pub e_psi_dot: FiniteOrNull,
-    /// Gain k of the v channel
-    pub k1: FiniteOrNull,
-    /// Gain k of the psi_dot channel
-    pub k2: FiniteOrNull,
-    /// Time constant T of the v channel (s)
-    pub t1: FiniteOrNull,
-    /// Time constant T of the psi_dot channel (s)
-    pub t2: FiniteOrNull,
-    /// Gain set that produced it
-    pub gain_set_id: u64,
-    /// State publish to torque publish (µs)
-    pub latency_us: FiniteOrNull,
-    /// Time in the control law (µs)
-    pub compute_us: FiniteOrNull,
-    /// CLOCK_MONOTONIC ns just before the sample was sent
-    pub publish_ns: u64,
-    /// publish_ns of the answered state
-    pub state_publish_ns: u64,
-    /// CLOCK_MONOTONIC ns when the controller took the state
-    pub receive_ns: u64,
-}
-
-impl TorqueMessage {
-    /// The message of `t`, its non-finite floats counted in `nulls`.
-    pub fn new(t: &TorqueSample, nulls: &mut NullCount) -> Self {
-        let [tau1, tau2] = nulls.all_finite_or_null(t.tau);
-        let [sigma1, sigma2] = nulls.all_finite_or_null(t.sigma);
-        let [e_v, e_psi_dot] = nulls.all_finite_or_null(t.e);
-        let [k1, k2, t1, t2] = nulls.all_finite_or_null(t.gains);
+topic_message! {
+    /// Controller answer to one state
+    TorqueMessage as "clmr.Torque" on "/torque",
+    new(t: &TorqueSample, nulls) {
+        /// Per-publisher sequence number, +1 per sample: a gap means lost samples
+        seq: u64 = t.seq,
+        /// seq of the answered state
+        state_seq: u64 = t.state_seq,
+        /// Drive torque tau1 (N m)
+        tau1: FiniteOrNull = nulls.finite_or_null(t.tau[0]),
+        /// Steering torque tau2 (N m)
+        tau2: FiniteOrNull = nulls.finite_or_null(t.tau[1]),
+        /// Macro variable sigma1 (v channel)
+        sigma1: FiniteOrNull = nulls.finite_or_null(t.sigma[0]),
+        /// Macro variable sigma2 (psi_dot channel)
+        sigma2: FiniteOrNull = nulls.finite_or_null(t.sigma[1]),
+        /// Velocity error (m/s)
+        e_v: FiniteOrNull = nulls.finite_or_null(t.e[0]),
+        /// Steering velocity error (rad/s)
+        e_psi_dot: FiniteOrNull = nulls.finite_or_null(t.e[1]),
+        /// Gain k of the v channel
+        k1: FiniteOrNull = nulls.finite_or_null(t.gains[0]),
+        /// Gain k of the psi_dot channel
+        k2: FiniteOrNull = nulls.finite_or_null(t.gains[1]),
+        /// Time constant T of the v channel (s)
+        t1: FiniteOrNull = nulls.finite_or_null(t.gains[2]),
+        /// Time constant T of the psi_dot channel (s)
+        t2: FiniteOrNull = nulls.finite_or_null(t.gains[3]),
+        /// Gain set that produced it
+        gain_set_id: u64 = t.gain_set_id,
+        /// State publish to torque publish (µs)
         // Signed: a state stamped after its torque (clock trouble) shows as negative latency.
-        let latency_ns = t.publish_ns.wrapping_sub(t.state_publish_ns) as i64;
-        Self {
-            seq: t.seq,
-            state_seq: t.state_seq,
-            tau1,
-            tau2,
-            sigma1,
-            sigma2,
-            e_v,
-            e_psi_dot,
-            k1,
-            k2,
-            t1,
-            t2,
-            gain_set_id: t.gain_set_id,
-            latency_us: nulls.finite_or_null(latency_ns as f64 / 1e3),
-            compute_us: nulls.finite_or_null(t.compute_ns as f64 / 1e3),
-            publish_ns: t.publish_ns,
-            state_publish_ns: t.state_publish_ns,
-            receive_ns: t.receive_ns,
-        }
+        latency_us: FiniteOrNull = nulls.finite_or_null(
+            t.publish_ns.wrapping_sub(t.state_publish_ns) as i64 as f64 / 1e3
+        ),
+        /// Time in the control law (µs)
+        compute_us: FiniteOrNull = nulls.finite_or_null(t.compute_ns as f64 / 1e3),
+        /// CLOCK_MONOTONIC ns just before the sample was sent
+        publish_ns: u64 = t.publish_ns,
+        /// publish_ns of the answered state
+        state_publish_ns: u64 = t.state_publish_ns,
+        /// CLOCK_MONOTONIC ns when the controller took the state
+        receive_ns: u64 = t.receive_ns,
     }
 }
 
-impl TopicMessage for TorqueMessage {
-    const TOPIC: &'static str = "/torque";
-}
-
-/// Gain-set handover from the supervisor to the controller
-#[derive(Serialize, JsonSchema, Clone, Copy, Debug, PartialEq)]
-#[schemars(rename = "clmr.Gains", deny_unknown_fields)]
-pub struct GainsMessage {
-    /// Gain-set id (ids increase by one)
-    pub seq: u64,
-    /// Gain-set id
-    pub id: u64,
-    /// Gain k of the v channel
-    pub k1: FiniteOrNull,
-    /// Gain k of the psi_dot channel
-    pub k2: FiniteOrNull,
-    /// Time constant T of the v channel (s)
-    pub t1: FiniteOrNull,
-    /// Time constant T of the psi_dot channel (s)
-    pub t2: FiniteOrNull,
-    /// 1: integral re-initialised so sigma does not jump
-    pub bumpless: u32,
-    /// GainSource discriminant
-    pub source: u32,
-    /// GainSource name, or its number if unknown
-    pub source_name: VariantName<GainSource>,
-    /// seq of the state it was computed from, -1 if none
-    // i128 holds both the -1 and every u64 exactly; -1 rather than u64::MAX, which JavaScript
-    // readers cannot represent.
-    pub state_seq: i128,
-    /// CLOCK_MONOTONIC ns just before the sample was sent
-    pub publish_ns: u64,
-}
-
-impl GainsMessage {
-    /// The message of `g`, its non-finite floats counted in `nulls`.
-    pub fn new(g: &GainSample, nulls: &mut NullCount) -> Self {
-        let [k1, k2, t1, t2] = nulls.all_finite_or_null(g.gains);
-        Self {
-            seq: g.id,
-            id: g.id,
-            k1,
-            k2,
-            t1,
-            t2,
-            bumpless: g.bumpless,
-            source: g.source,
-            source_name: VariantName::new(g.source(), g.source),
-            state_seq: match g.state_seq {
-                GainSample::NOT_FROM_STATE => -1,
-                seq => seq.into(),
-            },
-            publish_ns: g.publish_ns,
-        }
+topic_message! {
+    /// Gain-set handover from the supervisor to the controller
+    GainsMessage as "clmr.Gains" on "/gains",
+    new(g: &GainSample, nulls) {
+        /// Gain-set id (ids increase by one)
+        seq: u64 = g.id,
+        /// Gain-set id
+        id: u64 = g.id,
+        /// Gain k of the v channel
+        k1: FiniteOrNull = nulls.finite_or_null(g.gains[0]),
+        /// Gain k of the psi_dot channel
+        k2: FiniteOrNull = nulls.finite_or_null(g.gains[1]),
+        /// Time constant T of the v channel (s)
+        t1: FiniteOrNull = nulls.finite_or_null(g.gains[2]),
+        /// Time constant T of the psi_dot channel (s)
+        t2: FiniteOrNull = nulls.finite_or_null(g.gains[3]),
+        /// 1: integral re-initialised so sigma does not jump
+        bumpless: u32 = g.bumpless,
+        /// GainSource discriminant
+        source: u32 = g.source,
+        /// GainSource name, or its number if unknown
+        source_name: VariantName<GainSource> = VariantName::new(g.source(), g.source),
+        /// seq of the state it was computed from, -1 if none
+        // i128 holds both the -1 and every u64 exactly; -1 rather than u64::MAX, which
+        // JavaScript readers cannot represent.
+        state_seq: i128 = match g.state_seq {
+            GainSample::NOT_FROM_STATE => -1,
+            seq => seq.into(),
+        },
+        /// CLOCK_MONOTONIC ns just before the sample was sent
+        publish_ns: u64 = g.publish_ns,
     }
 }
 
-impl TopicMessage for GainsMessage {
-    const TOPIC: &'static str = "/gains";
-}
-
-/// Lifecycle, fault or refusal event from any process
-#[derive(Serialize, JsonSchema, Clone, Copy, Debug, PartialEq)]
-#[schemars(rename = "clmr.Event", deny_unknown_fields)]
-pub struct EventMessage<'a> {
-    /// Per-publisher sequence number, +1 per sample: a gap means lost samples
-    pub seq: u64,
-    /// EventKind name, or its number if unknown
-    pub kind: VariantName<EventKind>,
-    /// EventKind discriminant
-    pub kind_id: u32,
-    /// Kind-specific code
-    pub code: i32,
-    /// Simulated time (s)
-    pub t_s: FiniteOrNull,
-    /// Message
-    pub text: &'a str,
-    /// Four kind-specific numbers
-    pub values: [FiniteOrNull; 4],
-    /// CLOCK_MONOTONIC ns just before the sample was sent
-    pub publish_ns: u64,
-}
-
-impl<'a> EventMessage<'a> {
-    /// The message of `e`, its non-finite floats counted in `nulls`. The one reader of the
-    /// event's raw payload (kind, code, values, text).
-    pub fn new(e: &'a EventSample, nulls: &mut NullCount) -> Self {
-        let raw = e.raw();
-        Self {
-            seq: e.seq,
-            kind: VariantName::new(EventKind::try_from(raw.kind), raw.kind),
-            kind_id: raw.kind,
-            code: raw.code,
-            t_s: nulls.finite_or_null(e.t_s),
-            text: e.text(),
-            values: nulls.all_finite_or_null(raw.values),
-            publish_ns: e.publish_ns,
-        }
+topic_message! {
+    /// Lifecycle, fault or refusal event from any process
+    EventMessage<'a> as "clmr.Event" on "/events",
+    // The one reader of the event's raw payload (kind, code, values, text).
+    new(e: &EventSample, nulls) {
+        /// Per-publisher sequence number, +1 per sample: a gap means lost samples
+        seq: u64 = e.seq,
+        /// EventKind name, or its number if unknown
+        kind: VariantName<EventKind> = VariantName::new(e.kind(), e.raw().kind),
+        /// EventKind discriminant
+        kind_id: u32 = e.raw().kind,
+        /// Kind-specific code
+        code: i32 = e.raw().code,
+        /// Simulated time (s)
+        t_s: FiniteOrNull = nulls.finite_or_null(e.t_s),
+        /// Message
+        text: &'a str = e.text(),
+        /// Four kind-specific numbers
+        values: [FiniteOrNull; 4] = nulls.all_finite_or_null(e.raw().values),
+        /// CLOCK_MONOTONIC ns just before the sample was sent
+        publish_ns: u64 = e.publish_ns,
     }
 }
 
-impl TopicMessage for EventMessage<'_> {
-    const TOPIC: &'static str = "/events";
-}
-
-/// Supervisor's running timing measurements
-#[derive(Serialize, JsonSchema, Clone, Copy, Debug, PartialEq)]
-#[schemars(rename = "clmr.Timing", deny_unknown_fields)]
-pub struct TimingMessage {
-    /// Record number, +1 each
-    pub seq: u64,
-    /// Simulated time (s) of the latest state
-    pub t_s: FiniteOrNull,
-    /// Median plant wake lateness (µs)
-    pub tick_lateness_p50_us: FiniteOrNull,
-    /// 99th percentile plant wake lateness (µs)
-    pub tick_lateness_p99_us: FiniteOrNull,
-    /// Median state to torque latency (µs)
-    pub latency_p50_us: FiniteOrNull,
-    /// 99th percentile state to torque latency (µs)
-    pub latency_p99_us: FiniteOrNull,
-    /// Median controller compute time (µs)
-    pub compute_p50_us: FiniteOrNull,
-    /// Deadline misses so far
-    pub deadline_misses: u64,
-    /// Fail-safe cycles so far
-    pub failsafe_cycles: u64,
-    /// Samples lost so far
-    pub samples_lost: u64,
-}
-
-impl TimingMessage {
-    /// The message of `t`, its non-finite floats counted in `nulls`.
-    pub fn new(t: &TimingRecord, nulls: &mut NullCount) -> Self {
-        Self {
-            seq: t.seq,
-            t_s: nulls.finite_or_null(t.t_s),
-            tick_lateness_p50_us: nulls.finite_or_null(t.tick_lateness_p50_us),
-            tick_lateness_p99_us: nulls.finite_or_null(t.tick_lateness_p99_us),
-            latency_p50_us: nulls.finite_or_null(t.latency_p50_us),
-            latency_p99_us: nulls.finite_or_null(t.latency_p99_us),
-            compute_p50_us: nulls.finite_or_null(t.compute_p50_us),
-            deadline_misses: t.deadline_misses,
-            failsafe_cycles: t.failsafe_cycles,
-            samples_lost: t.samples_lost,
-        }
+topic_message! {
+    /// Supervisor's running timing measurements
+    TimingMessage as "clmr.Timing" on "/timing",
+    new(t: &TimingRecord, nulls) {
+        /// Record number, +1 each
+        seq: u64 = t.seq,
+        /// Simulated time (s) of the latest state
+        t_s: FiniteOrNull = nulls.finite_or_null(t.t_s),
+        /// Median plant wake lateness (µs)
+        tick_lateness_p50_us: FiniteOrNull = nulls.finite_or_null(t.tick_lateness_p50_us),
+        /// 99th percentile plant wake lateness (µs)
+        tick_lateness_p99_us: FiniteOrNull = nulls.finite_or_null(t.tick_lateness_p99_us),
+        /// Median state to torque latency (µs)
+        latency_p50_us: FiniteOrNull = nulls.finite_or_null(t.latency_p50_us),
+        /// 99th percentile state to torque latency (µs)
+        latency_p99_us: FiniteOrNull = nulls.finite_or_null(t.latency_p99_us),
+        /// Median controller compute time (µs)
+        compute_p50_us: FiniteOrNull = nulls.finite_or_null(t.compute_p50_us),
+        /// Deadline misses so far
+        deadline_misses: u64 = t.deadline_misses,
+        /// Fail-safe cycles so far
+        failsafe_cycles: u64 = t.failsafe_cycles,
+        /// Samples lost so far
+        samples_lost: u64 = t.samples_lost,
     }
-}
-
-impl TopicMessage for TimingMessage {
-    const TOPIC: &'static str = "/timing";
 }
 
 /// Snapshot of the supervisor's plant wake-lateness and state to torque latency histograms
@@ -490,43 +396,27 @@ impl TopicMessage for HistogramMessage<'_> {
     const TOPIC: &'static str = "/timing/histogram";
 }
 
-/// A fault as it is injected, detected and recovered
-#[derive(Serialize, JsonSchema, Clone, Copy, Debug, PartialEq)]
-#[schemars(rename = "clmr.Fault", deny_unknown_fields)]
-pub struct FaultMessage<'a> {
-    /// Announcement number, +1 per transition
-    pub seq: u64,
-    /// injected, detected or recovered
-    pub transition: &'static str,
-    /// Fault kind (kill-controller, hang-controller, sensor-noise, ...)
-    pub kind: &'a str,
-    /// Simulated time (s) the fault was planned at (for a fault nobody injected: seen at)
-    pub at_s: FiniteOrNull,
-    /// Simulated time (s) of this transition
-    pub t_s: FiniteOrNull,
-    /// Fault to detection (ms); -1 while not detected
-    pub detected_after_ms: FiniteOrNull,
-    /// Fault to recovery (ms); -1 while not recovered
-    pub recovered_after_ms: FiniteOrNull,
-}
-
-impl<'a> FaultMessage<'a> {
-    /// The message of `f`, its non-finite floats counted in `nulls`.
-    pub fn new(f: &'a FaultNote, nulls: &mut NullCount) -> Self {
-        Self {
-            seq: f.seq,
-            transition: f.transition.name(),
-            kind: f.kind(),
-            at_s: nulls.finite_or_null(f.at_s),
-            t_s: nulls.finite_or_null(f.t_s),
-            detected_after_ms: nulls.finite_or_null(f.detected_after_ms.unwrap_or(-1.0)),
-            recovered_after_ms: nulls.finite_or_null(f.recovered_after_ms.unwrap_or(-1.0)),
-        }
+topic_message! {
+    /// A fault as it is injected, detected and recovered
+    FaultMessage<'a> as "clmr.Fault" on "/faults",
+    new(f: &FaultNote, nulls) {
+        /// Announcement number, +1 per transition
+        seq: u64 = f.seq,
+        /// injected, detected or recovered
+        transition: &'static str = f.transition.name(),
+        /// Fault kind (kill-controller, hang-controller, sensor-noise, ...)
+        kind: &'a str = f.kind(),
+        /// Simulated time (s) the fault was planned at (for a fault nobody injected: seen at)
+        at_s: FiniteOrNull = nulls.finite_or_null(f.at_s),
+        /// Simulated time (s) of this transition
+        t_s: FiniteOrNull = nulls.finite_or_null(f.t_s),
+        /// Fault to detection (ms); -1 while not detected
+        detected_after_ms: FiniteOrNull =
+            nulls.finite_or_null(f.detected_after_ms.unwrap_or(-1.0)),
+        /// Fault to recovery (ms); -1 while not recovered
+        recovered_after_ms: FiniteOrNull =
+            nulls.finite_or_null(f.recovered_after_ms.unwrap_or(-1.0)),
     }
-}
-
-impl TopicMessage for FaultMessage<'_> {
-    const TOPIC: &'static str = "/faults";
 }
 
 /// A recorded topic: its name and the JSON Schema of its messages.
@@ -565,6 +455,24 @@ fn schema_of<M: JsonSchema>() -> Schema {
         .for_serialize()
         .into_generator()
         .into_root_schema_for::<M>()
+}
+
+/// Where `value` breaks `schema` (a topic's, or one read back from a recording), one line per
+/// violation, `<JSON pointer>: <what>`, sorted; a schema that is not valid JSON Schema panics,
+/// so no message passes a check that was never made.
+#[cfg(test)]
+pub(crate) fn violations(schema: &serde_json::Value, value: &serde_json::Value) -> Vec<String> {
+    let validator = jsonschema::draft202012::new(schema)
+        .unwrap_or_else(|e| panic!("not a valid JSON Schema: {e}: {schema}"));
+    let mut found: Vec<String> = validator
+        .iter_errors(value)
+        .map(|e| match e.instance_path().as_str() {
+            "" => format!("/: {e}"),
+            at => format!("{at}: {e}"),
+        })
+        .collect();
+    found.sort();
+    found
 }
 
 /// Index of `/timing/histogram` in [`TOPIC_TABLE`]: its messages are made by the writer
@@ -615,7 +523,6 @@ pub(crate) fn encode(record: &Record, nulls: &mut NullCount, buf: &mut Vec<u8>) 
 
 #[cfg(test)]
 mod tests {
-    use super::super::testing::violations;
     use super::*;
     use serde_json::Value;
     use wire::RawEvent;
@@ -843,6 +750,67 @@ mod tests {
                 assert!(!property.to_string().contains("$ref"), "{name}.{field}");
             }
         }
+    }
+
+    /// Sets element `i` of `field` in the record's wire sample to a value no default sample
+    /// has.
+    fn mark(record: &mut Record, field: &wire::layout::FieldLayout, i: usize) {
+        let sample: *mut u8 = match record {
+            Record::State(s) => (s as *mut StateSample).cast(),
+            Record::Torque(t) => (t as *mut TorqueSample).cast(),
+            Record::Gains(g) => (g as *mut GainSample).cast(),
+            Record::Event(e) => (e as *mut EventSample).cast(),
+            _ => unreachable!("not a wire sample"),
+        };
+        let size = field.size / field.count;
+        let marker: &[u8] = match field.element {
+            "f64" => &0.5f64.to_ne_bytes(),
+            "u64" => &3u64.to_ne_bytes(),
+            "i64" => &(-3i64).to_ne_bytes(),
+            "u32" => &3u32.to_ne_bytes(),
+            "i32" => &(-3i32).to_ne_bytes(),
+            // A text's bytes up to this one, so the text (up to its first NUL) shows it.
+            "u8" => &vec![b'a'; i + 1],
+            other => panic!("element {other}"),
+        };
+        let at = field.offset + (i + 1) * size - marker.len();
+        // SAFETY: the layout table places the field's elements inside the sample, so every
+        // byte written is one of the field's; the samples are plain numbers and byte arrays,
+        // for which any bytes are valid.
+        unsafe { std::ptr::copy_nonoverlapping(marker.as_ptr(), sample.add(at), marker.len()) };
+    }
+
+    /// Every element of every field of the wire samples reaches its topic's message: set to a
+    /// marker, it changes what is written. A field added to a wire struct (which the layout
+    /// table must then list) is recorded, or this fails naming it.
+    #[test]
+    fn every_wire_field_is_recorded() {
+        let samples = [
+            Record::State(StateSample::default()),
+            Record::Torque(TorqueSample::default()),
+            Record::Gains(GainSample::default()),
+            Record::Event(EventSample::default()),
+        ];
+        let layouts = wire::layout::payload_layouts();
+        assert_eq!(samples.len(), layouts.len());
+        let mut nulls = NullCount::default();
+        for (record, layout) in samples.into_iter().zip(&layouts) {
+            let unmarked = encoded(&record, &mut nulls);
+            for field in &layout.fields {
+                for i in 0..field.count {
+                    let mut marked = record;
+                    mark(&mut marked, field, i);
+                    assert_ne!(
+                        encoded(&marked, &mut nulls),
+                        unmarked,
+                        "{}.{}[{i}] is not recorded",
+                        layout.rust,
+                        field.name
+                    );
+                }
+            }
+        }
+        assert_eq!(nulls.get(), 0);
     }
 
     #[test]
