@@ -306,11 +306,6 @@ pub struct FaultMonitor {
 }
 
 impl FaultMonitor {
-    /// The monitor of a scenario's physics faults, its band from the reference's scale.
-    pub fn for_scenario(scenario: &crate::Scenario) -> Self {
-        Self::new(&scenario.fault, scenario.reference.scale())
-    }
-
     /// Monitors the physics faults of `faults`; `reference_scale` sets the band.
     pub fn new(faults: &[Fault], reference_scale: [f64; 2]) -> Self {
         let mut faults: Vec<Fault> = faults.iter().filter(|f| f.is_physics()).copied().collect();

@@ -1,5 +1,6 @@
 //! Gain sets (k1, k2, T1, T2) of the synergetic law and their TOML files.
 
+use crate::codes::variant_array;
 use crate::config::{load_toml, parse_toml, ConfigError, FieldError};
 use crate::law::LawKind;
 use serde::{Deserialize, Serialize};
@@ -138,7 +139,7 @@ pub enum GainField {
 
 impl GainField {
     /// In the order of [`GainSet::to_array`].
-    pub const ALL: [GainField; GainField::COUNT] = crate::variant_array(GainField::VARIANTS);
+    pub const ALL: [GainField; GainField::COUNT] = variant_array(GainField::VARIANTS);
 
     /// The name in gain files and on command lines.
     pub fn name(self) -> &'static str {

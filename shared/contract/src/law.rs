@@ -2,6 +2,7 @@
 //! run's `run.json` say. The laws themselves are the controller's; their gain limits are part of
 //! the gain-set contract ([`crate::gains::validate_gains`]).
 
+use crate::codes::variant_array;
 use std::str::FromStr;
 use strum::{EnumCount, VariantArray};
 
@@ -32,7 +33,7 @@ pub enum LawKind {
 }
 
 impl LawKind {
-    pub const ALL: [LawKind; LawKind::COUNT] = crate::variant_array(LawKind::VARIANTS);
+    pub const ALL: [LawKind; LawKind::COUNT] = variant_array(LawKind::VARIANTS);
 
     pub fn name(&self) -> &'static str {
         self.into()

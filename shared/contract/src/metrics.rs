@@ -4,6 +4,7 @@
 //! rule over the sampled errors; rise time is 10-90 % for a constant reference, settling time is
 //! the first time after which |e| stays within 2 % of the reference's scale.
 
+use crate::codes::variant_array;
 use serde::{Deserialize, Serialize};
 use strum::{EnumCount, VariantArray};
 
@@ -82,7 +83,7 @@ pub enum Criterion {
 }
 
 impl Criterion {
-    pub const ALL: [Criterion; Criterion::COUNT] = crate::variant_array(Criterion::VARIANTS);
+    pub const ALL: [Criterion; Criterion::COUNT] = variant_array(Criterion::VARIANTS);
 
     pub fn name(&self) -> &'static str {
         self.into()
@@ -258,18 +259,6 @@ pub struct MetricsAccumulator {
 }
 
 impl MetricsAccumulator {
-    /// The accumulator a scenario calls for: its period, the reference's scale and constant
-    /// parts, and the initial velocities.
-    pub fn for_scenario(scenario: &crate::Scenario) -> Self {
-        let r = &scenario.reference;
-        Self::new(
-            scenario.dt_s,
-            r.scale(),
-            [r.v.constant_value(), r.psi_dot.constant_value()],
-            scenario.initial.v,
-        )
-    }
-
     /// `reference_scale` sets the settling band, `constant_reference` enables rise times,
     /// `initial_output` is the measured V at the start.
     pub fn new(

@@ -2,6 +2,7 @@
 //! tallies, as report.json and the `SamplesRejected` event carry them. Which samples are refused
 //! is the wire layer's admission.
 
+use crate::codes::variant_array;
 use serde::de::{self, MapAccess, Visitor};
 use serde::ser::SerializeMap;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -41,7 +42,7 @@ pub enum Rejection {
 }
 
 impl Rejection {
-    pub const ALL: [Rejection; Rejection::COUNT] = crate::variant_array(Rejection::VARIANTS);
+    pub const ALL: [Rejection; Rejection::COUNT] = variant_array(Rejection::VARIANTS);
 
     /// The name in report.json.
     pub fn as_str(self) -> &'static str {

@@ -7,7 +7,8 @@ use crate::config::{
     load_toml, parse_toml, require_finite, require_non_negative, require_positive, ConfigError,
     FieldError,
 };
-use crate::faults::{sort_by_time, validate_faults, Fault};
+use crate::faults::{sort_by_time, validate_faults, Fault, FaultMonitor};
+use crate::metrics::MetricsAccumulator;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -526,6 +527,30 @@ impl Scenario {
     pub fn add_faults(&mut self, faults: &[Fault]) {
         self.fault.extend_from_slice(faults);
         sort_by_time(&mut self.fault);
+    }
+}
+
+// What a run of a scenario measures with, here beside the scenario so that the fault and
+// metrics modules need none.
+
+impl MetricsAccumulator {
+    /// The accumulator a scenario calls for: its period, the reference's scale and constant
+    /// parts, and the initial velocities.
+    pub fn for_scenario(scenario: &Scenario) -> Self {
+        let r = &scenario.reference;
+        Self::new(
+            scenario.dt_s,
+            r.scale(),
+            [r.v.constant_value(), r.psi_dot.constant_value()],
+            scenario.initial.v,
+        )
+    }
+}
+
+impl FaultMonitor {
+    /// The monitor of a scenario's physics faults, its band from the reference's scale.
+    pub fn for_scenario(scenario: &Scenario) -> Self {
+        Self::new(&scenario.fault, scenario.reference.scale())
     }
 }
 

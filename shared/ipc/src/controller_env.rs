@@ -5,7 +5,7 @@
 //! controller in another language needs no parser of ours. Our own controller gets the same
 //! variables (it reads its flags): one launch path, only the command differs.
 
-use crate::{service_name, RunId, Topic};
+use crate::services::{service_name, RunId, Topic};
 use contract::gains::GainSet;
 use contract::law::LawKind;
 use wire::Role;

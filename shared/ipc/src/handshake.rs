@@ -8,11 +8,11 @@ use std::time::{Duration, Instant};
 use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::prelude::*;
 
+use super::error::IpcError;
 use super::qos::{open_event, open_pubsub};
 use super::services::{service_name, RunId, Svc, Topic};
 use super::waiting::{termination_requested, TERMINATION};
-use super::{IpcError, Role};
-use wire::{EventSample, GainSample, StateSample, TorqueSample};
+use wire::{EventSample, GainSample, Role, StateSample, TorqueSample};
 
 /// Default time the plant waits for its peers. Generous because the host stalls the VM for up to
 /// 175 ms and the supervisor starts the processes one after another.

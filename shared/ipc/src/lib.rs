@@ -155,6 +155,7 @@
 pub mod controller_env;
 mod error;
 mod handshake;
+mod node;
 mod options;
 pub mod os;
 mod ports;
@@ -168,6 +169,7 @@ pub use error::{iox, IpcError};
 pub use handshake::{
     await_peers, await_ports, role_ports, PortKind, PortSpec, DEFAULT_HANDSHAKE_TIMEOUT,
 };
+pub use node::create_node;
 pub use options::ProcessOptions;
 pub use ports::{
     ControllerPorts, Inlet, InletStats, Outlet, PlantPorts, SupervisorPorts, WireSample,
@@ -175,8 +177,8 @@ pub use ports::{
 pub use provenance::{Launcher, Provenance, PublisherRule};
 pub use qos::{open_event, open_pubsub, qos, Qos};
 pub use services::{
-    config, create_node, init_logging, service_name, RunId, StackNode, Svc, Topic, LOG_ENV,
-    MAX_RUN_ID_LEN, PREFIX_ROOT, SERVICE_ROOT,
+    config, init_logging, service_name, RunId, StackNode, Svc, Topic, LOG_ENV, MAX_RUN_ID_LEN,
+    PREFIX_ROOT, SERVICE_ROOT,
 };
 pub use stale::{
     cleanup_stale_runs, remove_run_leftovers, run_files, stale_run_age, StaleCleanup,

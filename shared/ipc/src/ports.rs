@@ -15,12 +15,13 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::publish_subscribe;
 
+use super::error::{iox, IpcError};
 use super::handshake::await_peers;
 use super::provenance::{Provenance, PublisherRule};
 use super::qos::{open_event, open_pubsub, qos};
 use super::services::{service_name, RunId, Svc, Topic};
-use super::{iox, IpcError, Role};
 use wire::admission::Origin;
+use wire::Role;
 use wire::{EventSample, GainSample, StateSample, TorqueSample};
 
 fn port_name(role: Role) -> Result<PortName, IpcError> {
@@ -444,7 +445,10 @@ impl SupervisorPorts {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{create_node, init_logging, wait_turn, waitset, CallbackProgression, Turn};
+    use crate::node::create_node;
+    use crate::services::init_logging;
+    use crate::waiting::{wait_turn, waitset, Turn};
+    use iceoryx2::prelude::CallbackProgression;
 
     /// One process, all roles: samples flow, seq is stamped, gaps are counted, handshake passes.
     #[test]

@@ -6,8 +6,8 @@
 
 use iceoryx2::identifiers::UniquePublisherId;
 
-use super::Role;
 use crate::os::procfs;
+use wire::Role;
 
 /// What makes a publisher the run's own peer: its port carries the peer role's name, and its
 /// process was started as [`Launcher`] says.

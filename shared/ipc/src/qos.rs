@@ -6,8 +6,8 @@ use std::fmt::Debug;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
+use super::error::{iox, IpcError};
 use super::services::{service_name, RunId, Svc, Topic};
-use super::{iox, IpcError};
 
 /// Every QoS value of one topic's pair of services. See the module docs for the reasoning.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,15 +1,10 @@
 //! Run isolation and naming (module docs, *Services*): the run id, the four topics and their
-//! service names, the iceoryx2 config of a run and the node every process creates first.
+//! service names, and the iceoryx2 config of a run.
 
-use std::sync::atomic::Ordering;
-use std::time::Duration;
-
-use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::prelude::*;
 
-use super::stale::{cleanup_stale_runs, restrict_management_segment};
-use super::waiting::TERMINATION;
-use super::{iox, IpcError, Role};
+use super::error::{iox, IpcError};
+use contract::codes::variant_array;
 use strum::{EnumCount, VariantArray};
 
 /// The iceoryx2 service variant used by every process: inter-process, single-threaded ports.
@@ -117,7 +112,7 @@ pub enum Topic {
 
 impl Topic {
     /// Every topic.
-    pub const ALL: [Topic; Topic::COUNT] = contract::variant_array(Topic::VARIANTS);
+    pub const ALL: [Topic; Topic::COUNT] = variant_array(Topic::VARIANTS);
 
     /// Last component of the service name.
     pub fn as_str(self) -> &'static str {
@@ -160,31 +155,6 @@ pub(super) fn config_for_prefix(prefix: &str) -> Result<Config, IpcError> {
     cfg.global.node.cleanup_dead_nodes_on_destruction = true;
     cfg.global.service.cleanup_dead_nodes_on_open = true;
     Ok(cfg)
-}
-
-/// Creates the node of `role` in `run`.
-///
-/// Besides creating the node this removes stale resources of dead processes (same run by
-/// iceoryx2 itself, other runs by [`cleanup_stale_runs`]) and installs iceoryx2's termination
-/// signal handler right away, so SIGINT during start-up is reported instead of killing the
-/// process with its resources half created.
-pub fn create_node(run: &RunId, role: Role) -> Result<Node<Svc>, IpcError> {
-    let cfg = config(run)?;
-    let name =
-        NodeName::new(&format!("{SERVICE_ROOT}-{}", role.as_str())).map_err(iox("node name"))?;
-    let node = NodeBuilder::new()
-        .name(&name)
-        .config(&cfg)
-        .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
-        .create::<Svc>()
-        .map_err(iox(format!("create {role} node for run {run}")))?;
-    // Installs the signal handler (lazy in iceoryx2) without sleeping: wait(ZERO) only checks.
-    if let Err(NodeWaitFailure::TerminationRequest) = node.wait(Duration::ZERO) {
-        TERMINATION.store(true, Ordering::Relaxed);
-    }
-    restrict_management_segment(run);
-    let _ = cleanup_stale_runs(Some(run));
-    Ok(node)
 }
 
 #[cfg(test)]

@@ -9,8 +9,8 @@ use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 
+use super::error::{iox, IpcError};
 use super::services::Svc;
-use super::{iox, IpcError};
 
 /// A WaitSet that reports SIGINT/SIGTERM (iceoryx2's default signal handling).
 pub fn waitset() -> Result<WaitSet<Svc>, IpcError> {

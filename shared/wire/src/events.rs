@@ -25,7 +25,8 @@
 //! | `FaultRecovered` | supervisor | at_s, detected_after_ms, recovered_after_ms, 0 |
 //! | `SamplesRejected` | the role that refused | reason ([`Rejection`] code), count so far, 0, 0 |
 
-use super::{Role, UnknownDiscriminant};
+use crate::role::Role;
+use contract::codes::{variant_array, UnknownDiscriminant};
 use contract::gains::{GainField, GainRefusal, GainSet, RefusalReason};
 use contract::rejection::Rejection;
 use iceoryx2::prelude::ZeroCopySend;
@@ -87,7 +88,16 @@ pub enum EventKind {
 
 impl EventKind {
     /// Every kind, in discriminant order.
-    pub const ALL: [EventKind; EventKind::COUNT] = contract::variant_array(EventKind::VARIANTS);
+    pub const ALL: [EventKind; EventKind::COUNT] = variant_array(EventKind::VARIANTS);
+
+    /// The ready event `role` publishes once all its ports exist.
+    pub const fn ready_of(role: Role) -> EventKind {
+        match role {
+            Role::Plant => EventKind::PlantReady,
+            Role::Controller => EventKind::ControllerReady,
+            Role::Supervisor => EventKind::SupervisorReady,
+        }
+    }
 }
 
 /// What a process's real-time loop did, sent with its [`Event::Stopped`]: `allocations` counts
@@ -238,7 +248,7 @@ use refusal_code::RefusalReason as RefusalCode;
 impl Event {
     pub const fn kind(&self) -> EventKind {
         match self {
-            Event::Ready { role } => role.ready_event(),
+            Event::Ready { role } => EventKind::ready_of(*role),
             Event::Started { .. } => EventKind::Started,
             Event::Stopped { .. } => EventKind::Stopped,
             Event::LoopMemory { .. } => EventKind::LoopMemory,
@@ -505,9 +515,8 @@ pub const EVENT_TEXT_LEN: usize = 96;
 
 /// A lifecycle, fault or refusal event, published on `events` by any process.
 ///
-/// The layout is a contract with every reader, in any language: `seq` u64 at 0, `kind` u32 at
-/// 8, `code` i32 at 12, `t_s` f64 at 16, `publish_ns` u64 at 24, `values` 4 × f64 at 32, `text`
-/// 96 bytes at 64; 160 bytes. Build one from an [`Event`] ([`EventSample::new`],
+/// The layout is a contract with every reader, in any language ([`crate::layout`], which
+/// docs/WIRE.md quotes). Build one from an [`Event`] ([`EventSample::new`],
 /// [`EventSample::with_args`]) and read it with [`EventSample::event`].
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
@@ -961,7 +970,7 @@ mod tests {
         assert!(EventKind::try_from(999).is_err());
         for r in Role::ALL {
             assert_eq!(EventSample::ready(r).event(), Ok(Event::Ready { role: r }));
-            assert_eq!(EventSample::ready(r).kind(), Ok(r.ready_event()));
+            assert_eq!(EventSample::ready(r).kind(), Ok(EventKind::ready_of(r)));
             assert_eq!(Role::try_from(r as u32), Ok(r));
             assert_eq!(r.as_str().parse::<Role>(), Ok(r));
         }

@@ -6,7 +6,8 @@
 //! `tests/copies.rs` hold both to this table, and the Python example's `--print-layout` is
 //! compared with [`layout_text`] end to end.
 
-use super::{EventSample, GainSample, StateSample, TorqueSample};
+use crate::events::EventSample;
+use crate::{GainSample, StateSample, TorqueSample};
 use iceoryx2::prelude::ZeroCopySend;
 use std::mem::{align_of, size_of};
 

@@ -12,63 +12,16 @@
 //! can be computed across processes on one machine.
 
 use iceoryx2::prelude::ZeroCopySend;
-use strum::{EnumCount, VariantArray};
 
 pub use contract::UnknownDiscriminant;
 
 pub mod admission;
 mod events;
 pub mod layout;
+mod role;
 
 pub use events::{Event, EventKind, EventSample, LoopMemory, LoopReport, RawEvent, EVENT_TEXT_LEN};
-
-/// The processes of the stack. Events name the process they concern by its role (see [`Event`])
-/// and the IPC layer names every port a process creates after it, so that peers can be found
-/// in the services' dynamic configuration: the discriminant is its code on the wire, the
-/// lower-case name that of its node and ports.
-#[repr(u32)]
-#[derive(
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-    Eq,
-    Hash,
-    num_enum::TryFromPrimitive,
-    num_enum::IntoPrimitive,
-    strum::VariantArray,
-    strum::EnumCount,
-    strum::IntoStaticStr,
-    strum::EnumString,
-    strum::Display,
-)]
-#[strum(serialize_all = "lowercase")]
-pub enum Role {
-    /// The plant: integrates the dynamics and is the loop's clock.
-    Plant = 0,
-    /// The controller: answers each state sample with a torque sample.
-    Controller = 1,
-    /// The supervisor: launches, watches, records; never on the critical path.
-    Supervisor = 2,
-}
-
-impl Role {
-    pub const ALL: [Role; Role::COUNT] = contract::variant_array(Role::VARIANTS);
-
-    /// Lower-case name, used for node and port names.
-    pub fn as_str(self) -> &'static str {
-        self.into()
-    }
-
-    /// The ready event this role publishes once all its ports exist.
-    pub const fn ready_event(self) -> EventKind {
-        match self {
-            Role::Plant => EventKind::PlantReady,
-            Role::Controller => EventKind::ControllerReady,
-            Role::Supervisor => EventKind::SupervisorReady,
-        }
-    }
-}
+pub use role::Role;
 
 /// One plant state, published once per cycle on `state`.
 #[repr(C)]
