@@ -1,15 +1,11 @@
 //! Run isolation and naming (module docs, *Services*): the run id, the four topics and their
-//! service names, the iceoryx2 config of a run and the node every process creates first.
+//! service names, and the iceoryx2 config of a run.
 
-use std::sync::atomic::Ordering;
-use std::time::Duration;
-
-use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::prelude::*;
 
-use super::stale::{cleanup_stale_runs, restrict_management_segment};
-use super::waiting::TERMINATION;
-use super::{iox, IpcError, Role};
+use super::error::{iox, IpcError};
+use contract::codes::variant_array;
+use strum::{EnumCount, VariantArray};
 
 /// The iceoryx2 service variant used by every process: inter-process, single-threaded ports.
 pub type Svc = iceoryx2::service::ipc::Service;
@@ -89,8 +85,20 @@ impl std::str::FromStr for RunId {
     }
 }
 
-/// The four topics of the stack.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+/// The four topics of the stack; the lower-case name is the last component of the service
+/// name.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    strum::VariantArray,
+    strum::EnumCount,
+    strum::IntoStaticStr,
+)]
+#[strum(serialize_all = "lowercase")]
 pub enum Topic {
     /// Plant state samples.
     State,
@@ -104,16 +112,11 @@ pub enum Topic {
 
 impl Topic {
     /// Every topic.
-    pub const ALL: [Topic; 4] = [Topic::State, Topic::Torque, Topic::Gains, Topic::Events];
+    pub const ALL: [Topic; Topic::COUNT] = variant_array(Topic::VARIANTS);
 
     /// Last component of the service name.
-    pub const fn as_str(self) -> &'static str {
-        match self {
-            Topic::State => "state",
-            Topic::Torque => "torque",
-            Topic::Gains => "gains",
-            Topic::Events => "events",
-        }
+    pub fn as_str(self) -> &'static str {
+        self.into()
     }
 }
 
@@ -154,31 +157,6 @@ pub(super) fn config_for_prefix(prefix: &str) -> Result<Config, IpcError> {
     Ok(cfg)
 }
 
-/// Creates the node of `role` in `run`.
-///
-/// Besides creating the node this removes stale resources of dead processes (same run by
-/// iceoryx2 itself, other runs by [`cleanup_stale_runs`]) and installs iceoryx2's termination
-/// signal handler right away, so SIGINT during start-up is reported instead of killing the
-/// process with its resources half created.
-pub fn create_node(run: &RunId, role: Role) -> Result<Node<Svc>, IpcError> {
-    let cfg = config(run)?;
-    let name =
-        NodeName::new(&format!("{SERVICE_ROOT}-{}", role.as_str())).map_err(iox("node name"))?;
-    let node = NodeBuilder::new()
-        .name(&name)
-        .config(&cfg)
-        .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
-        .create::<Svc>()
-        .map_err(iox(format!("create {role} node for run {run}")))?;
-    // Installs the signal handler (lazy in iceoryx2) without sleeping: wait(ZERO) only checks.
-    if let Err(NodeWaitFailure::TerminationRequest) = node.wait(Duration::ZERO) {
-        TERMINATION.store(true, Ordering::Relaxed);
-    }
-    restrict_management_segment(run);
-    let _ = cleanup_stale_runs(Some(run));
-    Ok(node)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -196,6 +174,10 @@ mod tests {
         assert_eq!(
             service_name(&RunId::new("r1").unwrap(), Topic::Torque),
             "clmr/r1/torque"
+        );
+        assert_eq!(
+            Topic::ALL.map(Topic::as_str),
+            ["state", "torque", "gains", "events"]
         );
     }
 }

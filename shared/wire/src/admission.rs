@@ -14,6 +14,7 @@
 pub use contract::rejection::{Rejection, RejectionCounts};
 
 use crate::TorqueSample;
+use strum::EnumCount;
 
 /// Where a sample came from: its publisher (the iceoryx2 id in its header) and whether that
 /// publisher is the run's peer for this input (the IPC layer's `PublisherRule`).
@@ -123,7 +124,7 @@ impl TorqueAdmission {
 #[derive(Debug, Clone, Default)]
 pub struct Announcements {
     /// CLOCK_MONOTONIC ns of each reason's last announcement (0: never).
-    last_ns: [u64; Rejection::ALL.len()],
+    last_ns: [u64; Rejection::COUNT],
 }
 
 impl Announcements {
@@ -203,17 +204,11 @@ mod tests {
             admit(&mut gate, torque(4, 5, [3.0, -2.0]), CONTROLLER, 5),
             Some([3.0, -2.0])
         );
-        assert_eq!(
-            gate.counts(),
-            RejectionCounts {
-                foreign: 1,
-                non_finite: 1,
-                beyond_limits: 1,
-                stale_state: 1,
-                future_state: 1,
-                repeated_seq: 1,
-            }
-        );
+        let mut one_of_each = RejectionCounts::default();
+        for reason in Rejection::ALL {
+            one_of_each.set(reason, 1);
+        }
+        assert_eq!(gate.counts(), one_of_each);
     }
 
     #[test]
