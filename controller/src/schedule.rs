@@ -1,5 +1,5 @@
 //! Where a run's gains come from, cycle by cycle: one fixed set, or the IT2 fuzzy scheduler of
-//! paper sec. 5 (DESIGN.md §4).
+//! paper sec. 5 (docs/DESIGN.md §4).
 //!
 //! The timing is the same offline and in the process graph: cycle 0 runs with the initial set;
 //! the scheduler maps the errors e_k = V_d(t_k) − V_k of cycle k to a gain set that the
@@ -103,7 +103,7 @@ pub fn scheduled_gains(scheduler: &It2FuzzyScheduler, e: [f64; 2]) -> GainSet {
     GainSet::from_array(scheduler.schedule(e[0], e[1]).to_array())
 }
 
-/// A fuzzy configuration: the defaults of DESIGN.md §4 without a path, else the TOML file,
+/// A fuzzy configuration: the defaults of docs/DESIGN.md §4 without a path, else the TOML file,
 /// parsed and validated; errors name the file and the field (`outputs.t1.S`, `type_reduction`).
 pub fn load_fuzzy_config(path: Option<&Path>) -> Result<FuzzyConfig, ConfigError> {
     let Some(path) = path else {

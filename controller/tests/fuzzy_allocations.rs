@@ -1,4 +1,4 @@
-//! The IT2 fuzzy scheduler allocates nothing per call (DESIGN.md §4), whatever the type
+//! The IT2 fuzzy scheduler allocates nothing per call (docs/DESIGN.md §4), whatever the type
 //! reduction and however far out the input: counted by the shared allocator, on this thread only.
 
 use controller::fuzzy::{FuzzyConfig, It2FuzzyScheduler, TypeReduction};

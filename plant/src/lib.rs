@@ -1,5 +1,5 @@
 //! The car-like mobile robot as a sampled plant: the model of the paper's sec. 2 with the gaps
-//! of DESIGN.md §2 filled, a zero-order hold on the torque, RK4 integration, disturbances,
+//! of docs/DESIGN.md §2 filled, a zero-order hold on the torque, RK4 integration, disturbances,
 //! steering and torque limits, and detection of the steering singularity.
 //!
 //! Pure computation: the plant process and the offline simulation both drive [`Plant`].
@@ -40,7 +40,7 @@ pub fn safe_torque(params: &RobotParameters, state: &RobotState) -> [f64; 2] {
 /// Why the plant refused to go on.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PlantStop {
-    #[error("singular: steering angle ψ = {psi:.4} rad is within {margin} rad of π/2 + nπ at t = {t_s:.3} s; the model loses controllability there (DESIGN.md §2)")]
+    #[error("singular: steering angle ψ = {psi:.4} rad is within {margin} rad of π/2 + nπ at t = {t_s:.3} s; the model loses controllability there (docs/DESIGN.md §2)")]
     Singular { t_s: f64, psi: f64, margin: f64 },
     #[error("diverged at t = {t_s:.3} s: {reason}")]
     Diverged { t_s: f64, reason: String },

@@ -1,4 +1,4 @@
-//! The reduced dynamic model of the car-like robot (paper eq. 13-15, DESIGN.md §2).
+//! The reduced dynamic model of the car-like robot (paper eq. 13-15, docs/DESIGN.md §2).
 //!
 //! Closed forms of M = SᵀM̄S, V_m = Sᵀ(M̄Ṡ + V̄_mS) and N = SᵀN̄, checked against the numerical
 //! projection of the paper's 5×5 matrices in `tests/projection.rs`.
@@ -314,7 +314,7 @@ impl Dynamics {
             c.wheel2_over_d * sec2 * psi_dot,
             0.0,
         );
-        // The 1/a term is the paper's (dimensionally odd), kept as written (DESIGN.md §2).
+        // The 1/a term is the paper's (dimensionally odd), kept as written (docs/DESIGN.md §2).
         let input = Vector2::new(c.n1 + sin * sin, 1.0);
         Self {
             inertia,
@@ -428,7 +428,7 @@ impl From<StateVectors> for RobotState {
     }
 }
 
-/// q̇ = S(q)V (eq. 1, with the columns of DESIGN.md §8) and V̇ from eq. 14.
+/// q̇ = S(q)V (eq. 1, with the columns of docs/DESIGN.md §8) and V̇ from eq. 14.
 #[inline]
 pub fn state_derivative(
     p: &RobotParameters,
@@ -474,7 +474,7 @@ fn derivative_near(
     }
 }
 
-/// Substeps of the classical RK4 per control period (DESIGN.md §2).
+/// Substeps of the classical RK4 per control period (docs/DESIGN.md §2).
 pub const RK4_SUBSTEPS: u32 = 4;
 
 /// One control period h with τ held (zero-order hold), RK4 in [`RK4_SUBSTEPS`] substeps; the
@@ -533,7 +533,7 @@ pub fn zoh_stage_disturbances(
     })
 }
 
-/// Distance of ψ from the nearest singular steering angle π/2 + nπ (DESIGN.md §2).
+/// Distance of ψ from the nearest singular steering angle π/2 + nπ (docs/DESIGN.md §2).
 #[inline]
 pub fn distance_to_singularity(psi: f64) -> f64 {
     use std::f64::consts::{FRAC_PI_2, PI};

@@ -1,4 +1,4 @@
-//! The closed forms of M, V_m and N (DESIGN.md §2) against the numerical projection of the
+//! The closed forms of M, V_m and N (docs/DESIGN.md §2) against the numerical projection of the
 //! paper's 5×5 matrices (eq. 11-13): M = SᵀM̄S, V_m = Sᵀ(M̄Ṡ + V̄_mS), N = SᵀN̄.
 
 use nalgebra::{SMatrix, SVector};
@@ -8,7 +8,7 @@ use rand::{Rng, SeedableRng};
 type M5 = SMatrix<f64, 5, 5>;
 type M52 = SMatrix<f64, 5, 2>;
 
-/// S(q) of eq. 1 with the corrected columns (DESIGN.md §8).
+/// S(q) of eq. 1 with the corrected columns (docs/DESIGN.md §8).
 fn s_matrix(p: &RobotParameters, q: &[f64; 5]) -> M52 {
     let (th, psi) = (q[2], q[3]);
     M52::from_columns(&[

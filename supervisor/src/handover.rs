@@ -1,4 +1,4 @@
-//! `supervisor gains`: hands a gain set to a running stack, bumpless by default (DESIGN.md §6).
+//! `supervisor gains`: hands a gain set to a running stack, bumpless by default (docs/DESIGN.md §6).
 //!
 //! The set goes straight onto the run's `gains` service; the controller applies it at the start
 //! of its next cycle and answers with a GainSetApplied or GainSetRefused event, which this

@@ -1,4 +1,4 @@
-//! Timing measured from the samples themselves (DESIGN.md §6): wake lateness, state→torque
+//! Timing measured from the samples themselves (docs/DESIGN.md §6): wake lateness, state→torque
 //! latency, controller compute time; recorded in HDR histograms at 1 ns resolution.
 
 use contract::report::Percentiles;

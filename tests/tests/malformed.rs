@@ -29,7 +29,7 @@ amplitude = 1.0
 omega = 2.0
 "#;
 
-/// A valid fuzzy configuration (the defaults of DESIGN.md §4, written out in part).
+/// A valid fuzzy configuration (the defaults of docs/DESIGN.md §4, written out in part).
 const FUZZY: &str = r#"type_reduction = "km"
 
 [inputs.e_v]

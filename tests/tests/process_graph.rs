@@ -407,7 +407,7 @@ fn a_gain_set_handed_over_mid_run_takes_effect_within_two_cycles_bumplessly() {
         late.len()
     );
 
-    // Bumpless: σ continuous across the switch (DESIGN.md §6). With the old gains σ would have
+    // Bumpless: σ continuous across the switch (docs/DESIGN.md §6). With the old gains σ would have
     // gone on as σ⁺ = σ + k_old∘(e⁺ − e) + Δt·e (σ = k∘e + ∫e, eq. 23); the switch must land
     // exactly there, whatever time passed between the two answered states (a late wake in
     // realtime mode). Without the re-initialised integral it would be off by Δk∘e⁺.

@@ -185,7 +185,7 @@ pub struct GwoConfig {
 }
 
 impl Default for GwoConfig {
-    /// The tuning defaults of DESIGN.md §5: 30 wolves, 25 iterations.
+    /// The tuning defaults of docs/DESIGN.md §5: 30 wolves, 25 iterations.
     fn default() -> Self {
         Self {
             wolves: 30,

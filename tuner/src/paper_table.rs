@@ -5,7 +5,7 @@
 use contract::GainSet;
 use serde::Serialize;
 
-/// One column of Tab. 3 as printed in the paper (errata of DESIGN.md §8 applied to the labels).
+/// One column of Tab. 3 as printed in the paper (errata of docs/DESIGN.md §8 applied to the labels).
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct PaperColumn {
     pub label: &'static str,

@@ -413,7 +413,7 @@ mod tests {
         SimulationSetup::fixed(Scenario::resolve(name).unwrap(), law, gains, true)
     }
 
-    /// e(t) = α e^{−t/k} + β e^{−t/T}, α = e₀T/(T − k), β = e₀ − α (DESIGN.md §4).
+    /// e(t) = α e^{−t/k} + β e^{−t/T}, α = e₀T/(T − k), β = e₀ − α (docs/DESIGN.md §4).
     fn exact_error(e0: f64, k: f64, t_: f64, t: f64) -> f64 {
         let alpha = e0 * t_ / (t_ - k);
         alpha * (-t / k).exp() + (e0 - alpha) * (-t / t_).exp()

@@ -25,14 +25,14 @@ pub struct TableRow {
     pub ours: OurColumn,
 }
 
-/// Why our numbers cannot match the paper's (DESIGN.md §8).
+/// Why our numbers cannot match the paper's (docs/DESIGN.md §8).
 pub const WHY_THEY_DIFFER: &str = "\
 Why they differ: Tab. 3 cannot be reproduced from the paper alone. It gives neither the initial \
 state (we start at rest, so e(0) = V_d), nor the horizon, nor the wheel radius (we use a = 0.1 m), \
 nor the fuzzy sets, and its constant reference psi_dot_d = 1 rad/s drives the steering angle into \
 the model's singularity at psi = pi/2 (t = 1.57 s), so no run can last the 3-30 s of its \
 convergence times: `paper` stops at 1.4 s. On the exact model the synergetic law makes each error \
-obey e(t) = a e^(-t/k) + b e^(-t/T) (DESIGN.md §4), which for k >> T is a first-order decay with \
+obey e(t) = a e^(-t/k) + b e^(-t/T) (docs/DESIGN.md §4), which for k >> T is a first-order decay with \
 time constant T: the mean error over the horizon is about e(0)·T/horizon, rise times are T ln 9 \
 and settling times 4T, far below the paper's. Tab. 3 also swaps the TISE/ITSE and TIAE/ITAE names \
 and lists T2 = 0.00 in Tab. 2 (unusable, T > 0).";

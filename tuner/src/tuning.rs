@@ -1,4 +1,4 @@
-//! Offline tuning of the synergetic gains by the grey wolf optimiser (paper sec. 4, DESIGN.md §5).
+//! Offline tuning of the synergetic gains by the grey wolf optimiser (paper sec. 4, docs/DESIGN.md §5).
 //!
 //! A wolf's position is a gain set (k1, k2, T1, T2); its fitness is one offline simulation:
 //!
@@ -7,7 +7,7 @@
 //!
 //! the torque's total variation per second of horizon (N·m/s), summed over both wheels. On the
 //! exact model a smaller T always tracks better, so without an effort term the optimum sits on
-//! the bounds (DESIGN.md §5); the initial torque jump of the law is about e_0·M/(N·T), so E
+//! the bounds (docs/DESIGN.md §5); the initial torque jump of the law is about e_0·M/(N·T), so E
 //! grows like 1/T while the criteria shrink like T, and W > 0 moves the optimum inside.
 //!
 //! A run that ends `singular` or `diverged` scores [`PENALTY`]·(2 − reached), `reached` the
@@ -31,7 +31,7 @@ use std::sync::Mutex;
 /// The fitness scale of a failed run; completed runs stay far below it unless W·E is huge.
 pub const PENALTY: f64 = 1e9;
 
-/// The search-space bounds of DESIGN.md §5: k ∈ [1, 500], T ∈ [0.002, 0.2] s.
+/// The search-space bounds of docs/DESIGN.md §5: k ∈ [1, 500], T ∈ [0.002, 0.2] s.
 pub const DEFAULT_K_BOUNDS: [f64; 2] = [1.0, 500.0];
 pub const DEFAULT_T_BOUNDS: [f64; 2] = [0.002, 0.2];
 
@@ -81,7 +81,7 @@ pub struct Evaluation {
 const CHECK_EVERY: u64 = 16;
 
 impl TuningProblem {
-    /// Tuning with the design's defaults: bounds of DESIGN.md §5, no effort term.
+    /// Tuning with the design's defaults: bounds of docs/DESIGN.md §5, no effort term.
     pub fn new(scenario: Scenario, law: LawKind, criterion: Criterion) -> Self {
         Self {
             scenario,

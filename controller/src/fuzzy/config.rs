@@ -1,4 +1,4 @@
-//! The scheduler's configuration (DESIGN.md §4): the input sets, the output centroids and the
+//! The scheduler's configuration (docs/DESIGN.md §4): the input sets, the output centroids and the
 //! type-reduction method, loadable from TOML, each bad value refused by the path of its field.
 
 use serde::{Deserialize, Serialize};
@@ -38,7 +38,7 @@ pub struct InputVariableConfig {
 }
 
 impl Default for InputVariableConfig {
-    /// Scale 1, centres −1, 0, 1, σ ∈ [0.4, 0.6] (DESIGN.md §4).
+    /// Scale 1, centres −1, 0, 1, σ ∈ [0.4, 0.6] (docs/DESIGN.md §4).
     fn default() -> Self {
         let set = |centre| GaussianSetConfig {
             centre,
@@ -140,7 +140,7 @@ impl FuzzyOutputsConfig {
 }
 
 /// The scheduler's configuration, loadable from TOML; every table and key is optional and
-/// defaults to DESIGN.md §4:
+/// defaults to docs/DESIGN.md §4:
 ///
 /// ```toml
 /// type_reduction = "km"            # or "eiasc", "nie-tan"

@@ -1,4 +1,4 @@
-//! Interval type-2 fuzzy gain scheduler (paper sec. 5, DESIGN.md §4).
+//! Interval type-2 fuzzy gain scheduler (paper sec. 5, docs/DESIGN.md §4).
 //!
 //! Each call maps the velocity errors (e_v, e_ψ̇) to the synergetic gains (k1, k2, T1, T2):
 //! the inputs are normalised by a scale and fuzzified by three interval type-2 Gaussian sets

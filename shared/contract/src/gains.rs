@@ -45,7 +45,7 @@ impl GainSet {
         self.to_array()[field as usize]
     }
 
-    /// All four finite and > 0 (DESIGN.md §4); law-specific limits are the controller's.
+    /// All four finite and > 0 (docs/DESIGN.md §4); law-specific limits are the controller's.
     pub fn validate(&self) -> Result<(), GainRefusal> {
         for field in GainField::ALL {
             let value = self.get(field);
@@ -147,7 +147,7 @@ impl GainField {
     }
 }
 
-/// Why a gain cannot be used (DESIGN.md §4).
+/// Why a gain cannot be used (docs/DESIGN.md §4).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum RefusalReason {
     /// NaN or ±inf.
@@ -259,7 +259,7 @@ impl GainFile {
     }
 }
 
-/// Refuses a gain set the law cannot use (DESIGN.md §4): NaN, inf, ≤ 0 for every law, and for
+/// Refuses a gain set the law cannot use (docs/DESIGN.md §4): NaN, inf, ≤ 0 for every law, and for
 /// the sampled `sc` any k or T below h/2, where it behaves like explicit Euler past its limit.
 pub fn validate_gains(law: LawKind, gains: &GainSet, dt: f64) -> Result<(), GainRefusal> {
     gains.validate()?;

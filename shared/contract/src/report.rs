@@ -1,4 +1,4 @@
-//! report.json (DESIGN.md §7).
+//! report.json (docs/DESIGN.md §7).
 
 use crate::gains::GainSet;
 use crate::metrics::Metrics;
@@ -22,7 +22,7 @@ impl Status {
         self.into()
     }
 
-    /// The process exit code for this outcome (DESIGN.md §7).
+    /// The process exit code for this outcome (docs/DESIGN.md §7).
     pub fn exit_code(&self) -> i32 {
         match self {
             Status::Completed => 0,

@@ -1,4 +1,4 @@
-//! Scenarios (DESIGN.md §3): references, plant options, disturbances, horizon.
+//! Scenarios (docs/DESIGN.md §3): references, plant options, disturbances, horizon.
 //!
 //! The four shipped scenarios are TOML files embedded in the binary; wherever a name is accepted,
 //! a path to a user's own file works too.

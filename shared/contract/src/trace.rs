@@ -1,4 +1,4 @@
-//! trace.csv (DESIGN.md §7): one row per control period, the same for offline and process runs.
+//! trace.csv (docs/DESIGN.md §7): one row per control period, the same for offline and process runs.
 
 use crate::control::ControlOutput;
 use std::io::{self, Write};

@@ -80,7 +80,7 @@ pub struct SchedulerArgs {
     #[arg(long, conflicts_with = "fuzzy_config")]
     pub fixed: bool,
     /// The fuzzy scheduler's sets and type reduction (TOML; every key optional, defaults of
-    /// DESIGN.md §4). Implies --scheduler fuzzy.
+    /// docs/DESIGN.md §4). Implies --scheduler fuzzy.
     #[arg(long, value_name = "FILE")]
     pub fuzzy_config: Option<PathBuf>,
 }

@@ -8,7 +8,7 @@
 //! what sweeps and GWO run) go through `plain`, which runs the law, the metrics, the plant's
 //! limits and checks and its RK4 of up to [`LANES`] runs in vector lanes. Every other setup goes through the loop below, where the
 //! plants are integrated together, one run per lane of structure-of-arrays state
-//! ([`plant::lanes`]), which performs every lane's RK4 stages (eq. 1, 13, 14; DESIGN.md §2) in
+//! ([`plant::lanes`]), which performs every lane's RK4 stages (eq. 1, 13, 14; docs/DESIGN.md §2) in
 //! the scalar integrator's operation order, and everything else a cycle does (the law, the
 //! fuzzy schedule, the sensor, actuator and disturbance faults, the fail-safe, the fault
 //! monitor, the metrics, the trace) is the scalar loop's own code, run per lane

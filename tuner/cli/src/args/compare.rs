@@ -19,7 +19,7 @@ pub struct CompareArgs {
     pub law: LawKind,
     #[command(flatten)]
     pub optimiser: OptimiserArgs,
-    /// Fuzzy configuration (TOML) of the fuzzy column; the defaults of DESIGN.md §4 without it.
+    /// Fuzzy configuration (TOML) of the fuzzy column; the defaults of docs/DESIGN.md §4 without it.
     #[arg(long, value_name = "FILE")]
     pub fuzzy_config: Option<PathBuf>,
     /// Output folder (default: runs/compare-<scenario>-<time>).

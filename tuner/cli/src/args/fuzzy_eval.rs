@@ -16,7 +16,7 @@ pub struct FuzzyEvalArgs {
     /// Steering velocity error e_ψ̇ (rad/s).
     #[arg(long, allow_negative_numbers = true)]
     pub e_psi_dot: f64,
-    /// Fuzzy configuration (TOML); the defaults of DESIGN.md §4 without it.
+    /// Fuzzy configuration (TOML); the defaults of docs/DESIGN.md §4 without it.
     #[arg(long, visible_alias = "fuzzy-config", value_name = "FILE")]
     pub config: Option<PathBuf>,
 }
