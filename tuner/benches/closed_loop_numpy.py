@@ -3,7 +3,7 @@ Python/numpy (the same model, ZOH + RK4 in 4 substeps, law `sc`, online ISE/IAE 
 
 Run: python3 tuner/benches/closed_loop_numpy.py [repeats]   (needs `pip install numpy`)
 Prints the median wall time of one 10 s simulation and the final errors, so the Rust figure
-(`cargo bench -p tuner --bench closed_loop`) can be put as a ratio against it in one sitting.
+(`cargo bench -p tuner-core --bench closed_loop`) can be put as a ratio against it in one sitting.
 """
 import sys
 import time

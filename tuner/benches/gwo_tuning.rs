@@ -3,7 +3,7 @@
 //! run in full. Wall-clock times, best of `GWO_BENCH_REPEATS` (default 3) runs; a run takes
 //! seconds, so criterion's statistics would cost minutes for no extra insight.
 //!
-//! `cargo bench -p tuner --bench gwo_tuning [-- CRITERION]`, CRITERION one of ise, itse, iae,
+//! `cargo bench -p tuner-core --bench gwo_tuning [-- CRITERION]`, CRITERION one of ise, itse, iae,
 //! itae (default ise).
 
 use contract::{Criterion, GainSet, Scenario};
