@@ -267,6 +267,31 @@ fn sigkill_of_the_controller_at_random_times_in_ten_runs_always_recovers() {
     );
 }
 
+/// In lockstep the plant waits for every torque, so a hung controller stops simulated time
+/// with it: nothing brakes, nothing is detected, and the trace is the offline run's.
+#[test]
+fn a_hang_in_lockstep_stops_simulated_time_and_changes_nothing() {
+    let _machine = shared_machine();
+    let tmp = tempfile::tempdir().expect("tempdir");
+    let plan = tmp.path().join("hang.toml");
+    std::fs::write(
+        &plan,
+        "[[fault]]\nat_s = 0.5\nkind = \"hang-controller\"\nduration_s = 0.2\n",
+    )
+    .unwrap();
+    let common = ["--scenario", "slalom", "--duration", "1", "--no-plots"];
+    let supervisor = ["--fixed", "--faults", plan.to_str().unwrap()];
+    let (_dirs, offline, stack) = offline_and_lockstep("hang", &[], &supervisor, &common);
+    assert!(trace_text(&offline) == trace_text(&stack), "traces differ");
+    let r = report(&stack);
+    assert_eq!(u64_at(&r, "/timing/failsafe_cycles"), 0, "no braking");
+    let faults = r["faults"].as_array().unwrap();
+    assert_eq!(faults.len(), 1, "{faults:?}");
+    assert_eq!(faults[0]["kind"], "hang-controller");
+    assert_eq!(faults[0]["detected_after_ms"], serde_json::Value::Null);
+    assert_eq!(faults[0]["recovered_after_ms"], serde_json::Value::Null);
+}
+
 #[test]
 fn a_fault_plan_kills_and_hangs_the_controller_and_the_stack_recovers_from_both() {
     let _machine = shared_machine();

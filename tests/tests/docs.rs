@@ -48,6 +48,41 @@ fn the_docs_name_only_files_and_items_that_exist() {
     );
 }
 
+/// A fenced block that names a file (```` ```toml file=docs/examples/faults.toml ````) shows
+/// that file as it is, so the doc's example is the one the commands run.
+#[test]
+fn a_block_that_names_its_file_holds_that_file() {
+    let root = workspace();
+    let mut checked = 0;
+    for doc in docs(&root) {
+        let text = std::fs::read_to_string(root.join(&doc)).expect("doc readable");
+        let mut lines = text.lines().enumerate();
+        while let Some((i, line)) = lines.next() {
+            let Some(file) = line.trim().strip_prefix("```").and_then(|info| {
+                info.split_whitespace()
+                    .find_map(|word| word.strip_prefix("file="))
+            }) else {
+                continue;
+            };
+            let block: String = lines
+                .by_ref()
+                .take_while(|(_, l)| !l.trim().starts_with("```"))
+                .map(|(_, l)| format!("{l}\n"))
+                .collect();
+            let on_disk = std::fs::read_to_string(root.join(file))
+                .unwrap_or_else(|e| panic!("{}:{}: {file}: {e}", doc.display(), i + 1));
+            assert!(
+                block == on_disk,
+                "{}:{}: the block differs from {file}",
+                doc.display(),
+                i + 1
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 2, "the docs show their example files: {checked}");
+}
+
 /// The docs this test reads, relative to the workspace root: the three top-level ones (which
 /// must exist) and every docs/*.md.
 fn docs(root: &Path) -> Vec<PathBuf> {

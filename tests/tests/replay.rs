@@ -107,6 +107,13 @@ fn a_fuzzy_run_replays_identically_with_each_torques_own_gains() {
         sets.len()
     );
     assert_identical_over_every_cycle(&dir);
+
+    // The scheduler itself replayed, not the recorded gains: each set from the state the
+    // recorded one came from, handed over at the cycle it arrived, late or not.
+    let (code, json) = replay(&dir, &["--fuzzy"]);
+    assert_eq!(code, Some(0), "{json}");
+    assert_eq!(json["identical"], true, "{json}");
+    assert_eq!(json["source"]["replaced"], true);
 }
 
 #[test]

@@ -94,11 +94,24 @@ impl RecordedTorque {
     }
 }
 
-/// One recorded `/gains` message: only its bumpless flag is not also on the torques.
+/// One recorded `/gains` message, as far as the torques do not already say it: whether the
+/// controller re-initialised its integral, and for the fuzzy scheduler's sets the state each
+/// was computed from.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 struct RecordedGainSet {
     id: u64,
     bumpless: u32,
+    source: u32,
+    /// -1 for a set not computed from a state (a handover).
+    state_seq: i128,
+}
+
+impl RecordedGainSet {
+    /// The state the fuzzy scheduler computed this set from; `None` for any other set.
+    fn scheduled_from(&self) -> Option<u64> {
+        let fuzzy = self.source == wire::GainSource::Fuzzy as u32;
+        u64::try_from(self.state_seq).ok().filter(|_| fuzzy)
+    }
 }
 
 /// A recording, read for replay.
@@ -111,8 +124,8 @@ pub struct Recording {
     pub initial_gains: GainSet,
     pub states: BTreeMap<u64, RecordedState>,
     pub torques: Vec<RecordedTorque>,
-    /// Gain-set id → bumpless, for the handovers the controller applied.
-    bumpless: BTreeMap<u64, bool>,
+    /// Gain-set id → its `/gains` message.
+    gain_sets: BTreeMap<u64, RecordedGainSet>,
     /// The file ended early (e.g. its supervisor was killed): only its readable part is here.
     pub truncated: bool,
 }
@@ -130,7 +143,7 @@ impl Recording {
         }
         let mcap = Mcap::open(&file)?;
         // Straight from each payload into the types replay needs: no JSON tree in between.
-        let (mut states, mut torques, mut bumpless) =
+        let (mut states, mut torques, mut gain_sets) =
             (BTreeMap::new(), Vec::new(), BTreeMap::new());
         let mut has_state_channel = false;
         let mut stopped = false;
@@ -150,7 +163,7 @@ impl Recording {
                 "/torque" => torques.push(parse::<RecordedTorque>(&file, topic, &message.data)?),
                 "/gains" => {
                     let g: RecordedGainSet = parse(&file, topic, &message.data)?;
-                    bumpless.insert(g.id, g.bumpless != 0);
+                    gain_sets.insert(g.id, g);
                 }
                 _ => {}
             }
@@ -190,7 +203,7 @@ impl Recording {
             initial_gains,
             states,
             torques,
-            bumpless,
+            gain_sets,
             truncated,
         })
     }
@@ -232,8 +245,10 @@ pub enum ReplayedController {
     Law(LawKind),
     /// A law and one fixed gain set for the whole run.
     Fixed { law: LawKind, gains: GainSet },
-    /// A law under the IT2 fuzzy scheduler, from `initial` gains, applied one cycle late as in
-    /// every run.
+    /// A law under the IT2 fuzzy scheduler, from `initial` gains. Of a fuzzy run, each set is
+    /// computed from the state the recorded scheduler computed its set from, and applied at the
+    /// cycle the recorded one was; of any other run, from each cycle's errors, one cycle late
+    /// as in lockstep.
     Scheduled {
         law: LawKind,
         initial: GainSet,
@@ -303,24 +318,39 @@ pub fn replay(recording: &Recording, which: &ReplayedController) -> Result<Repla
         skipped: 0,
         controllers: 1,
     };
-    let follows_recorded_gains = matches!(
-        which,
-        ReplayedController::Recorded | ReplayedController::Law(_)
-    );
+    // A fuzzy run's recording says which state each scheduled set was computed from and which
+    // cycle first used it (late in `realtime` when the supervisor was). The replayed scheduler
+    // then computes each set from that same state and hands it over at that same cycle.
+    let timed_by_recording = matches!(which, ReplayedController::Scheduled { .. })
+        && recording
+            .gain_sets
+            .values()
+            .any(|g| g.scheduled_from().is_some());
     for (i, torque) in recording.torques.iter().enumerate() {
         if i > 0 && torque.seq == 0 {
             controller = fresh()?;
             gain_set_id = 0;
             out.controllers += 1;
         }
-        if follows_recorded_gains && torque.gain_set_id != gain_set_id {
+        if torque.gain_set_id != gain_set_id {
             // The set this torque was computed with arrived at the start of its cycle.
-            if let Some(gains) = torque.gains() {
-                let bumpless = recording
-                    .bumpless
-                    .get(&torque.gain_set_id)
-                    .copied()
-                    .unwrap_or(false);
+            let set = recording.gain_sets.get(&torque.gain_set_id);
+            let handover = match which {
+                ReplayedController::Recorded | ReplayedController::Law(_) => torque.gains(),
+                ReplayedController::Scheduled { schedule, .. } if timed_by_recording => {
+                    match set.and_then(RecordedGainSet::scheduled_from) {
+                        Some(seq) => recording
+                            .states
+                            .get(&seq)
+                            .and_then(|s| scheduled_from_state(schedule, scenario, s)),
+                        // A handover (`supervisor gains`) replaced the schedule's set.
+                        None => torque.gains(),
+                    }
+                }
+                _ => None,
+            };
+            if let Some(gains) = handover {
+                let bumpless = set.is_some_and(|g| g.bumpless != 0);
                 controller
                     .set_gains(gains, bumpless)
                     .map_err(|e| refused(e.into()))?;
@@ -337,7 +367,8 @@ pub fn replay(recording: &Recording, which: &ReplayedController) -> Result<Repla
             continue;
         };
         let computed = controller.compute(state.step, &robot);
-        if let ReplayedController::Scheduled { schedule, .. } = which {
+        if let (ReplayedController::Scheduled { schedule, .. }, false) = (which, timed_by_recording)
+        {
             if let Some(next) = schedule.next_gains(computed.e) {
                 // The scheduler's configuration was checked against the law: never refused.
                 let _ = controller.set_gains(next, false);
@@ -350,6 +381,18 @@ pub fn replay(recording: &Recording, which: &ReplayedController) -> Result<Repla
         });
     }
     Ok(out)
+}
+
+/// The fuzzy scheduler's set from a recorded state, computed as the supervisor computes it: from
+/// e = V_d − the sensed V the controller saw. `None` if the state was not finite.
+fn scheduled_from_state(
+    schedule: &GainSchedule,
+    scenario: &Scenario,
+    state: &RecordedState,
+) -> Option<GainSet> {
+    let v_d = scenario.reference.value(state.step as f64 * scenario.dt_s);
+    let sensed = [state.sensed_v?, state.sensed_psi_dot?];
+    schedule.next_gains(controller::velocity_error(v_d, sensed))
 }
 
 /// replay.json: the comparison and what was compared.

@@ -569,7 +569,8 @@ impl UncertaintySpec {
             );
         }
         rng.set_word_pos(NOISE_SEED_SLOT << 16);
-        let noise_seed: u64 = rng.gen();
+        // 63 bits: the worst draw is written as a scenario file, and a TOML integer is an i64.
+        let noise_seed: u64 = rng.gen::<u64>() >> 1;
         let scenario = apply(nominal, &values, noise_seed, index);
         Draw {
             index,
@@ -766,6 +767,23 @@ mod tests {
             .any(|f| matches!(f, Fault::SensorBias { value, .. }
             if *value == [v("sensor.bias_v"), v("sensor.bias_psi_dot")])));
         s.validate().unwrap();
+    }
+
+    /// A sweep writes its worst draws as scenario files: every draw, sensor noise and all,
+    /// writes as TOML and reads back as the same scenario.
+    #[test]
+    fn every_draw_round_trips_through_a_scenario_file() {
+        let nominal = Scenario::resolve("slalom-disturbed").unwrap();
+        let spec = everything();
+        for index in 0..64 {
+            let drawn = spec.draw(&nominal, 1, index).scenario;
+            let text = toml::to_string(&drawn).unwrap_or_else(|e| panic!("draw {index}: {e}"));
+            assert_eq!(
+                Scenario::parse("draw", &text).unwrap(),
+                drawn,
+                "draw {index}"
+            );
+        }
     }
 
     #[test]
