@@ -184,12 +184,16 @@ fn sandbox(root: &Path) -> tempfile::TempDir {
     dir
 }
 
-/// Runs `command` with `sh` in `cwd`: its exit code, or why there is none.
-fn run_in(cwd: &Path, command: &DocCommand, bin_dir: &Path) -> Result<i32, String> {
+/// Runs `command` with `sh` in `cwd`: its exit code and the end of its stderr, or why there is
+/// no exit code.
+fn run_in(cwd: &Path, command: &DocCommand, bin_dir: &Path) -> Result<(i32, String), String> {
     let text = with_placeholders_filled(&with_built_binaries(&command.text, bin_dir), cwd)?;
     let script = [command.assignments.clone(), vec![text]]
         .concat()
         .join("\n");
+    // A file, not a pipe: a command that writes much would fill a pipe nobody reads yet.
+    let stderr_path = cwd.join("doc-command.stderr");
+    let stderr = std::fs::File::create(&stderr_path).map_err(|e| e.to_string())?;
     let mut child = Command::new("sh")
         .arg("-c")
         .arg(&script)
@@ -197,17 +201,13 @@ fn run_in(cwd: &Path, command: &DocCommand, bin_dir: &Path) -> Result<i32, Strin
         .env("CLMR_LOG", "warn")
         .stdin(Stdio::null())
         .stdout(Stdio::null())
-        .stderr(Stdio::piped())
+        .stderr(stderr)
         .spawn()
         .map_err(|e| format!("sh did not start: {e}"))?;
     let start = Instant::now();
-    loop {
+    let status = loop {
         if let Some(status) = child.try_wait().map_err(|e| e.to_string())? {
-            let mut stderr = String::new();
-            std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut stderr).ok();
-            return status
-                .code()
-                .ok_or_else(|| format!("killed: {status}\n{stderr}"));
+            break status;
         }
         if start.elapsed() > TIMEOUT {
             let _ = child.kill();
@@ -215,6 +215,13 @@ fn run_in(cwd: &Path, command: &DocCommand, bin_dir: &Path) -> Result<i32, Strin
             return Err(format!("still running after {TIMEOUT:?}: mark it `skip:`"));
         }
         std::thread::sleep(Duration::from_millis(20));
+    };
+    let stderr = std::fs::read_to_string(&stderr_path).unwrap_or_default();
+    let lines: Vec<&str> = stderr.lines().collect();
+    let tail = lines[lines.len().saturating_sub(5)..].join("\n");
+    match status.code() {
+        Some(code) => Ok((code, tail)),
+        None => Err(format!("killed: {status}\n{tail}")),
     }
 }
 
@@ -253,9 +260,9 @@ fn every_command_of_the_docs_exits_as_its_doc_says() {
             let result = run_in(cwd.path(), &command, &bin_dir);
             println!("{:6.1} s  {command}", start.elapsed().as_secs_f64());
             match result {
-                Ok(code) if code == command.exit => {}
-                Ok(code) => failures.push(format!(
-                    "{command}: exit {code}, the doc says {}",
+                Ok((code, _)) if code == command.exit => {}
+                Ok((code, stderr)) => failures.push(format!(
+                    "{command}: exit {code}, the doc says {}\n{stderr}",
                     command.exit
                 )),
                 Err(why) => failures.push(format!("{command}: {why}")),

@@ -95,22 +95,20 @@ impl RecordedTorque {
 }
 
 /// One recorded `/gains` message, as far as the torques do not already say it: whether the
-/// controller re-initialised its integral, and for the fuzzy scheduler's sets the state each
-/// was computed from.
+/// controller re-initialised its integral, and the state the set was computed from.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 struct RecordedGainSet {
     id: u64,
     bumpless: u32,
-    source: u32,
-    /// -1 for a set not computed from a state (a handover).
+    /// The state the fuzzy scheduler computed this set from; -1 for a set that no state gave
+    /// (the initial set, a handover).
     state_seq: i128,
 }
 
 impl RecordedGainSet {
     /// The state the fuzzy scheduler computed this set from; `None` for any other set.
     fn scheduled_from(&self) -> Option<u64> {
-        let fuzzy = self.source == wire::GainSource::Fuzzy as u32;
-        u64::try_from(self.state_seq).ok().filter(|_| fuzzy)
+        u64::try_from(self.state_seq).ok()
     }
 }
 
