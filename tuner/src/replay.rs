@@ -538,8 +538,13 @@ pub fn run(request: &ReplayRequest) -> anyhow::Result<i32> {
             .map(|c| (c.t_s, c.recorded, c.replayed))
             .collect();
         let title = format!("replay of {}", recording.file.display());
-        output::plots::write_replay_plot(&dir.join("replay.png"), &title, &cycles)
-            .context("writing replay.png")?;
+        output::plots::write_replay_plot(
+            &dir.join("replay.png"),
+            &title,
+            &cycles,
+            report.tolerance,
+        )
+        .context("writing replay.png")?;
     }
     if request.json {
         println!("{json}");

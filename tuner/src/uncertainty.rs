@@ -435,8 +435,68 @@ impl UncertaintySpec {
         parse_toml(&file, &text)
     }
 
+    /// The spec in a few words, for a plot's title: a section whose every quantity is drawn
+    /// alike is named once (`plant ±20 % uniform`), the others quantity by quantity, and a
+    /// quantity in ms says so after its value (`actuator.delay 3 ms`).
+    pub fn brief(&self, nominal: &Scenario) -> String {
+        let all = self.all_quantities(nominal);
+        let mut parts: Vec<String> = Vec::new();
+        let mut i = 0;
+        while i < all.len() {
+            let section = section_of(all[i].0);
+            let end = (i..all.len())
+                .find(|&j| section_of(all[j].0) != section)
+                .unwrap_or(all.len());
+            let members = &all[i..end];
+            let first = members[0].1;
+            if first.is_some() && members.len() > 1 && members.iter().all(|m| m.1 == first) {
+                parts.push(format!("{section} {}", brief_quantity(members[0].0, first)));
+            } else {
+                parts.extend(
+                    members
+                        .iter()
+                        .filter_map(|(name, q)| q.map(|q| brief_entry(name, q))),
+                );
+            }
+            i = end;
+        }
+        if parts.is_empty() {
+            "none (every draw is the scenario)".into()
+        } else {
+            parts.join(", ")
+        }
+    }
+
+    /// Every quantity a spec can set, set or not, in slot order.
+    fn all_quantities(&self, nominal: &Scenario) -> Vec<(&'static str, Option<Quantity>)> {
+        self.slots(nominal)
+            .into_iter()
+            .map(|(name, q, _)| (name, q))
+            .collect()
+    }
+
     /// The quantities the spec sets, in slot order, each with its slot.
     fn quantities(&self, nominal: &Scenario) -> Vec<(Quantity, Slot)> {
+        self.slots(nominal)
+            .into_iter()
+            .enumerate()
+            .filter_map(|(i, (name, q, support))| {
+                q.map(|q| {
+                    (
+                        q,
+                        Slot {
+                            name,
+                            stream_slot: i as u128,
+                            support,
+                        },
+                    )
+                })
+            })
+            .collect()
+    }
+
+    /// Every slot: its dotted name, the spec's quantity there, and what bounds it.
+    fn slots(&self, nominal: &Scenario) -> [(&'static str, Option<Quantity>, Support); 18] {
         let p = &nominal.plant;
         let positive = |nominal: f64| Support {
             nominal,
@@ -511,21 +571,6 @@ impl UncertaintySpec {
             ("initial.psi_dot", self.initial.psi_dot, any),
         ];
         entries
-            .into_iter()
-            .enumerate()
-            .filter_map(|(i, (name, q, support))| {
-                q.map(|q| {
-                    (
-                        q,
-                        Slot {
-                            name,
-                            stream_slot: i as u128,
-                            support,
-                        },
-                    )
-                })
-            })
-            .collect()
     }
 
     /// Refuses quantities that could draw an impossible model (a mass ≤ 0, a negative σ, a
@@ -576,6 +621,29 @@ impl UncertaintySpec {
             values,
             scenario,
         }
+    }
+}
+
+/// `plant` of `plant.mass`.
+fn section_of(name: &str) -> &str {
+    name.split_once('.').map_or(name, |(section, _)| section)
+}
+
+/// One quantity for [`UncertaintySpec::brief`]: `actuator.delay_ms` reads `actuator.delay 3 ms`.
+fn brief_entry(name: &str, q: Quantity) -> String {
+    let shown = name.strip_suffix("_ms").unwrap_or(name);
+    format!("{shown} {}", brief_quantity(name, Some(q)))
+}
+
+/// A quantity's value with the unit its name ends in (`_ms`); a relative spread has none.
+fn brief_quantity(name: &str, q: Option<Quantity>) -> String {
+    let Some(q) = q else {
+        return String::new();
+    };
+    let unit = if name.ends_with("_ms") { " ms" } else { "" };
+    match q {
+        Quantity::Relative { .. } => q.to_string(),
+        _ => format!("{q}{unit}"),
     }
 }
 
@@ -721,6 +789,28 @@ mod tests {
                 psi_dot: off,
             },
         }
+    }
+
+    #[test]
+    fn the_brief_names_a_section_drawn_alike_once() {
+        let nominal = Scenario::resolve("slalom-disturbed").unwrap();
+        assert_eq!(
+            everything().brief(&nominal),
+            "plant ±10 % uniform, disturbance.amplitude 2, disturbance.frequency 3, \
+             sensor uniform on [0.01, 0.02], actuator.delay 3 ms, initial uniform on [0.01, 0.02]"
+        );
+        let mut some = UncertaintySpec::plant_percent(20.0);
+        some.plant.mass = Some(Quantity::Normal {
+            mean: 30.0,
+            std: 2.0,
+        });
+        some.actuator.delay_ms = Some(Quantity::Uniform { min: 0.0, max: 4.0 });
+        assert_eq!(
+            some.brief(&nominal),
+            "plant.mass normal (30, σ = 2), plant.inertia_body ±20 % uniform, \
+             plant.inertia_wheel ±20 % uniform, plant.wheelbase ±20 % uniform, \
+             plant.wheel_radius ±20 % uniform, actuator.delay uniform on [0, 4] ms"
+        );
     }
 
     #[test]

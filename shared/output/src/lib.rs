@@ -9,4 +9,4 @@ pub mod run_folder;
 pub mod summary;
 
 pub use run_folder::write::{run_directory, write_run, OutputOptions, RunFiles};
-pub use summary::{optional_seconds, print_faults, print_summary};
+pub use summary::{micros, optional_seconds, print_faults, print_summary};

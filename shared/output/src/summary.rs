@@ -63,6 +63,11 @@ pub fn print_summary(report: &Report) {
     );
 }
 
+/// A timing figure in µs as the summary prints it, and the latency plot's legend quotes it.
+pub fn micros(us: f64) -> String {
+    format!("{us:.1}")
+}
+
 pub fn optional_seconds(t: Option<f64>) -> String {
     t.map(|t| format!("{t:.3}"))
         .unwrap_or_else(|| "-".to_string())

@@ -1,14 +1,15 @@
 //! Step 4: the run folder's report.json, trace.csv and plots, and the summary printed after.
 
 use super::collector::Collector;
+use super::loop_timing::LoopTiming;
 use super::shutdown::Counts;
 use super::stack::Stack;
 use super::watch::{WatchEnd, PLANT_SILENCE_LIMIT};
 use anyhow::Context;
-use contract::report::PageFaults;
+use contract::report::{PageFaults, Timing};
 use contract::{Outcome, Report, Status};
 use output::plots::{write_latency_histogram, LatencySeries};
-use output::{print_faults, print_summary, write_run, OutputOptions};
+use output::{micros, print_faults, print_summary, write_run, OutputOptions};
 use plant_process::Mode;
 use std::path::Path;
 
@@ -44,8 +45,8 @@ pub fn write_report(
         gain_sets: collector.scheduling.gain_sets().to_vec(),
     };
     let files = write_run(&stack.dir, &report, &rows, outputs)?;
-    if outputs.plots {
-        write_latency_plot(&collector, &stack.dir.join("latency.png"))?;
+    if let (true, Some(timing)) = (outputs.plots, &report.timing) {
+        write_latency_plot(&collector, timing, &stack.dir.join("latency.png"))?;
     }
     print_summary(&report);
     print_faults(&report.faults);
@@ -113,28 +114,41 @@ fn outcome(c: &Collector, end: &WatchEnd) -> Outcome {
     }
 }
 
-fn write_latency_plot(c: &Collector, path: &Path) -> anyhow::Result<()> {
-    let series = [
-        ("plant wake lateness", &c.timing.lateness),
-        ("state→torque latency", &c.timing.latency),
-        ("controller compute", &c.timing.compute),
-    ]
-    .into_iter()
-    .filter(|(_, h)| h.count() > 0)
-    .map(|(name, h)| LatencySeries {
-        name: name.to_string(),
-        buckets: h.buckets_us(),
-    })
-    .collect::<Vec<_>>();
+/// The timing table's rows, by name, as the summary prints them and latency.png labels them.
+const LATENESS: &str = "plant wake lateness";
+const LATENCY: &str = "state→torque latency";
+const WAKE: &str = "  of which: wake-up";
+const COMPUTE: &str = "controller compute";
+
+fn write_latency_plot(c: &Collector, timing: &Timing, path: &Path) -> anyhow::Result<()> {
+    let series = latency_series(&c.timing, timing);
     if series.is_empty() {
         return Ok(());
     }
     write_latency_histogram(
         path,
-        &format!("{} / {}: timing", c.resolved.scenario.name, c.resolved.law),
+        &format!("{} / {}", c.resolved.scenario.name, c.resolved.law),
         &series,
     )
     .with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// The plotted distributions, each with the summary the timing table prints for it (report.json
+/// `timing`), so that the legend quotes the table's numbers and not its histogram's bucket edges.
+fn latency_series(histograms: &LoopTiming, timing: &Timing) -> Vec<LatencySeries> {
+    [
+        (LATENESS, &histograms.lateness, timing.tick_lateness_us),
+        (LATENCY, &histograms.latency, timing.latency_us),
+        (COMPUTE, &histograms.compute, timing.controller_compute_us),
+    ]
+    .into_iter()
+    .filter(|(_, h, _)| h.count() > 0)
+    .map(|(name, h, summary)| LatencySeries {
+        name: name.to_string(),
+        buckets: h.buckets_us(),
+        summary,
+    })
+    .collect()
 }
 
 fn print_timing(report: &Report) {
@@ -144,14 +158,15 @@ fn print_timing(report: &Report) {
         "timing (µs)", "p50", "p90", "p99", "p99.9", "max", "count"
     );
     for (name, p) in [
-        ("plant wake lateness", &t.tick_lateness_us),
-        ("state→torque latency", &t.latency_us),
-        ("  of which: wake-up", &t.controller_wake_us),
-        ("controller compute", &t.controller_compute_us),
+        (LATENESS, &t.tick_lateness_us),
+        (LATENCY, &t.latency_us),
+        (WAKE, &t.controller_wake_us),
+        (COMPUTE, &t.controller_compute_us),
     ] {
+        let [p50, p90, p99, p999, max] = [p.p50, p.p90, p.p99, p.p999, p.max].map(micros);
         println!(
-            "{:<22} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>9.1} {:>8}",
-            name, p.p50, p.p90, p.p99, p.p999, p.max, p.count
+            "{:<22} {p50:>9} {p90:>9} {p99:>9} {p999:>9} {max:>9} {:>8}",
+            name, p.count
         );
     }
     let fmt_alloc = |a: Option<u64>| a.map(|a| a.to_string()).unwrap_or_else(|| "?".into());
@@ -217,5 +232,60 @@ fn print_timing(report: &Report) {
             "live: {} client(s), {} messages sent, {} dropped for slow clients",
             l.clients, l.sent, l.dropped
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use contract::report::{LoopAllocations, LoopPageFaults, RealtimeGranted};
+    use wire::{StateSample, TorqueSample};
+
+    /// latency.png's legend and the printed table read one summary: report.json's `timing`.
+    #[test]
+    fn the_plotted_series_carry_the_printed_summary() {
+        let mut loop_timing = LoopTiming::new(1e-3);
+        for step in 0..200u64 {
+            loop_timing.on_state(&StateSample {
+                seq: step,
+                step,
+                wake_lateness_ns: 1_000 + 37 * step as i64,
+                ..Default::default()
+            });
+            loop_timing.on_torque(&TorqueSample {
+                seq: step,
+                state_publish_ns: 1_000_000 * step,
+                receive_ns: 1_000_000 * step + 5_000,
+                publish_ns: 1_000_000 * step + 17_400 + 11 * step * step,
+                compute_ns: 2_000 + step,
+                ..Default::default()
+            });
+        }
+        let timing = loop_timing.report(
+            0,
+            None,
+            RealtimeGranted::default(),
+            LoopAllocations::default(),
+            LoopPageFaults::default(),
+        );
+        let series = latency_series(&loop_timing, &timing);
+        let names: Vec<&str> = series.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(names, [LATENESS, LATENCY, COMPUTE]);
+        let summaries: Vec<_> = series.iter().map(|s| s.summary).collect();
+        assert_eq!(
+            summaries,
+            [
+                timing.tick_lateness_us,
+                timing.latency_us,
+                timing.controller_compute_us
+            ]
+        );
+        // The state at step 0 has no deadline before it.
+        let counts: Vec<u64> = series
+            .iter()
+            .map(|s| s.buckets.iter().map(|b| b.1).sum())
+            .collect();
+        assert_eq!(counts, [199, 200, 200]);
+        assert_eq!(series[1].summary.count, 200);
     }
 }

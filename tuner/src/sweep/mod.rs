@@ -520,6 +520,7 @@ pub fn write_outputs(file: &SweepFile, out: &Path, plots: bool) -> anyhow::Resul
 /// goes in the label).
 fn plot_data(file: &SweepFile) -> Vec<output::plots::SweepMeasure> {
     let id = &file.identity;
+    let subtitle = format!("uncertainty: {}", brief(id));
     Measure::ALL
         .iter()
         .map(|m| output::plots::SweepMeasure {
@@ -531,6 +532,7 @@ fn plot_data(file: &SweepFile) -> Vec<output::plots::SweepMeasure> {
                 id.scenario,
                 id.seed
             ),
+            subtitle: subtitle.clone(),
             y_label: m.title().to_string(),
             sources: id
                 .sources
@@ -625,6 +627,15 @@ pub fn markdown(file: &SweepFile) -> String {
         let _ = writeln!(out);
     }
     out
+}
+
+/// The spec in a few words, for the box plots' titles.
+fn brief(identity: &SweepIdentity) -> String {
+    // As in `describe`: which quantities are set does not depend on the nominal scenario.
+    match Scenario::parse("sweep.json scenario_toml", &identity.scenario_toml) {
+        Ok(nominal) => identity.uncertainty.brief(&nominal),
+        Err(_) => describe(identity),
+    }
 }
 
 /// The spec in one line, for the table's heading.
@@ -747,6 +758,45 @@ mod tests {
         for i in 0..100 {
             assert_eq!(shards.iter().filter(|s| s.contains(i)).count(), 1);
         }
+    }
+
+    /// The box plots say what the draws varied, from the sweep's own spec.
+    #[test]
+    fn the_box_plots_subtitle_is_the_sweeps_uncertainty() {
+        let nominal = Scenario::resolve("slalom").unwrap();
+        let subtitle = |spec: UncertaintySpec| {
+            let file = sweep_file(
+                &nominal,
+                LawKind::Sc,
+                7,
+                0,
+                spec,
+                Measure::Iae,
+                &[],
+                vec![],
+                vec![],
+                None,
+            )
+            .unwrap();
+            let plots = plot_data(&file);
+            assert_eq!(plots.len(), Measure::ALL.len());
+            assert!(plots.windows(2).all(|w| w[0].subtitle == w[1].subtitle));
+            plots[0].subtitle.clone()
+        };
+        let mut spec = UncertaintySpec::plant_percent(20.0);
+        spec.actuator.delay_ms = Some(crate::uncertainty::Quantity::Fixed(3.0));
+        assert_eq!(
+            subtitle(spec),
+            "uncertainty: plant ±20 % uniform, actuator.delay 3 ms"
+        );
+        assert_eq!(
+            subtitle(UncertaintySpec::plant_percent(5.0)),
+            "uncertainty: plant ±5 % uniform"
+        );
+        assert_eq!(
+            subtitle(UncertaintySpec::default()),
+            "uncertainty: none (every draw is the scenario)"
+        );
     }
 
     #[test]

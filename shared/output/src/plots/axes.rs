@@ -50,6 +50,23 @@ impl Axis {
         Axis::Log(lo, hi.max(lo * 10.0))
     }
 
+    /// The axis with its top raised so that the old span is `1 / factor` of the new one, the
+    /// bottom kept (a log axis in decades).
+    pub(super) fn raised(&self, factor: f64) -> Axis {
+        let factor = if factor.is_finite() {
+            factor.max(1.0)
+        } else {
+            1.0
+        };
+        match *self {
+            Axis::Linear(lo, hi) => Axis::Linear(lo, clamp(lo + factor * (hi - lo))),
+            Axis::Log(lo, hi) => {
+                let decades = (factor * (hi / lo).log10()).min(MAX_LOG_RATIO.log10());
+                Axis::Log(lo, (lo * 10f64.powf(decades)).min(LIMIT))
+            }
+        }
+    }
+
     pub(super) fn clip(&self, v: f64) -> f64 {
         let (lo, hi) = self.bounds();
         v.clamp(lo, hi)
@@ -267,6 +284,14 @@ mod tests {
                 "a power of ten is in {lo}..{hi}"
             );
         }
+    }
+
+    #[test]
+    fn a_raised_axis_keeps_its_bottom() {
+        assert_eq!(Axis::Linear(-1.0, 3.0).raised(1.5), Axis::Linear(-1.0, 5.0));
+        assert_eq!(Axis::Log(1.0, 100.0).raised(2.0), Axis::Log(1.0, 1e4));
+        assert_eq!(Axis::Log(1.0, 100.0).raised(0.5), Axis::Log(1.0, 100.0));
+        assert_eq!(Axis::Log(1.0, 1e100).raised(3.0), Axis::Log(1.0, 1e200));
     }
 
     #[test]

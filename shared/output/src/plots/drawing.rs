@@ -2,13 +2,18 @@
 
 use super::axes::{equal_aspect, Axis, LogScale};
 use super::frame::{Area, Frame};
-use super::legend::{draw_side_legend, legend_corner, side_legend_width, LegendEntry};
+use super::legend::{
+    draw_side_legend, legend_box, legend_corner, legend_headroom, side_legend_width, LegendEntry,
+    SideLegend,
+};
 use super::magnitude::magnitude_range;
+use super::overlap::{overlaps, Trace};
 use super::panel::{Layout, MarkShape, Panel, Stroke};
 use super::style::{
     FONT, HEIGHT, LEGEND_FONT, MARGIN, MUTED, WIDTH, X_LABEL_AREA, X_LABEL_AREA_WITH_DESC,
     Y_LABEL_AREA,
 };
+use super::title::{titled, TITLE_SIZE};
 use super::PlotError;
 use plotters::coord::ranged1d::{Ranged, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;
@@ -23,7 +28,7 @@ pub(super) fn write_time_pair(
     title: &str,
     top: &Panel,
     bottom: &Panel,
-    side_legend: Option<&[LegendEntry]>,
+    side_legend: Option<&SideLegend>,
 ) -> Result<(), PlotError> {
     write_figure(path, title, &[top, bottom], &Layout::time(), side_legend)
 }
@@ -34,7 +39,7 @@ pub(super) fn write_figure(
     title: &str,
     panels: &[&Panel],
     layout: &Layout,
-    side_legend: Option<&[LegendEntry]>,
+    side_legend: Option<&SideLegend>,
 ) -> Result<(), PlotError> {
     super::fonts::ensure_font()?;
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
@@ -51,50 +56,162 @@ fn draw_figure(
     title: &str,
     panels: &[&Panel],
     layout: &Layout,
-    side_legend: Option<&[LegendEntry]>,
+    side_legend: Option<&SideLegend>,
 ) -> Result<(), PlotError> {
     let root = BitMapBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
     root.fill(&WHITE)?;
-    let title_style = TextStyle::from((FONT, 26).into_font().style(FontStyle::Bold)).color(&BLACK);
-    let body = root.titled(title, title_style)?;
-    let plots = match side_legend {
-        Some(entries) => {
-            let (plots, strip) = body.split_horizontally(WIDTH - side_legend_width(&body, entries));
-            draw_side_legend(&strip, entries)?;
+    let body = titled(&root, &[(title, TITLE_SIZE, FontStyle::Bold)])?;
+    let resolved: Vec<Panel>;
+    let (panels, side_legend): (Vec<&Panel>, Option<SideLegend>) = match side_legend {
+        Some(legend) => {
+            let (drawn, legend) = drawn_once(&body, panels, layout, legend)?;
+            resolved = drawn;
+            (resolved.iter().collect(), Some(legend))
+        }
+        None => (panels.to_vec(), None),
+    };
+    let plots = match &side_legend {
+        Some(legend) => {
+            let (plots, strip) = body.split_horizontally(WIDTH - side_legend_width(&body, legend));
+            draw_side_legend(&strip, legend)?;
             plots
         }
         None => body,
     };
     let areas = plots.split_evenly((panels.len().max(1), 1));
+    let axes = panel_axes(&panels, layout, &areas)?;
+    for (i, ((panel, area), (x, y))) in panels.iter().zip(&areas).zip(axes).enumerate() {
+        let x_desc = (i + 1 == panels.len()).then_some(layout.x_label.as_str());
+        draw_panel(area, panel, x, y, x_desc, layout.integer_x)?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// The panels and side legend with the runs whose lines are the same drawn once, under one
+/// label, and the runs mostly hidden under others noted ([`overlaps`]).
+fn drawn_once(
+    body: &Area,
+    panels: &[&Panel],
+    layout: &Layout,
+    legend: &SideLegend,
+) -> Result<(Vec<Panel>, SideLegend), PlotError> {
+    let labels: Vec<String> = legend.entries.iter().map(|e| e.label.clone()).collect();
+    let found = overlaps(&labels, &pixel_traces(body, panels, layout, legend)?);
+    let drawn = panels
+        .iter()
+        .map(|p| {
+            let mut p = (*p).clone();
+            p.series.retain(|s| s.entry.is_none_or(|e| found.shown(e)));
+            p
+        })
+        .collect();
+    let entries = legend
+        .entries
+        .iter()
+        .zip(&found.labels)
+        .enumerate()
+        .filter(|(i, _)| found.shown(*i))
+        .map(|(_, (e, label))| LegendEntry {
+            label: label.clone(),
+            ..e.clone()
+        })
+        .collect();
+    let mut notes = legend.notes.clone();
+    notes.extend(found.notes());
+    Ok((drawn, SideLegend { entries, notes }))
+}
+
+/// The series of side-legend entries in the pixels of their panels, as the panels will be
+/// drawn beside `legend`, in drawing order.
+fn pixel_traces(
+    body: &Area,
+    panels: &[&Panel],
+    layout: &Layout,
+    legend: &SideLegend,
+) -> Result<Vec<Trace>, PlotError> {
+    let (plots, _) = body.split_horizontally(WIDTH - side_legend_width(body, legend));
+    let areas = plots.split_evenly((panels.len().max(1), 1));
+    let axes = panel_axes(panels, layout, &areas)?;
+    let mut traces: Vec<Trace> = Vec::new();
+    for (p, ((panel, area), (x, y))) in panels.iter().zip(&areas).zip(&axes).enumerate() {
+        let (w, h) = plot_pixels(area, p + 1 == panels.len());
+        let pixel = |q: &(f64, f64)| (x.unit(x.clip(q.0)) * w, y.unit(y.clip(q.1)) * h);
+        traces.extend(panel.series.iter().filter_map(|s| {
+            s.entry.map(|entry| Trace {
+                panel: p,
+                entry,
+                pixels: s.points.iter().map(pixel).collect(),
+                dashed: s.stroke == Stroke::Dashed,
+            })
+        }));
+    }
+    Ok(traces)
+}
+
+/// Per panel, its x and y axes: x shared, y from the panel's own data, both widened for an
+/// equal aspect, y raised where the panel's legend would otherwise cover data.
+fn panel_axes(
+    panels: &[&Panel],
+    layout: &Layout,
+    areas: &[Area],
+) -> Result<Vec<(Axis, Axis)>, PlotError> {
     let xs = || panels.iter().flat_map(|p| p.xs());
     let mut x = if layout.log_x {
         Axis::log(xs(), f64::MIN_POSITIVE, 1.25)
     } else {
         Axis::linear(xs(), layout.pad_x)
     };
-    for (i, (panel, area)) in panels.iter().zip(&areas).enumerate() {
-        let last = i + 1 == panels.len();
-        let x_desc = last.then_some(layout.x_label.as_str());
-        let mut y = match panel.log_floor {
-            Some(_) if panel.magnitude => {
-                let ys: Vec<Vec<f64>> = panel
-                    .series
-                    .iter()
-                    .map(|s| s.points.iter().map(|p| p.1).collect())
-                    .collect();
-                let (lo, hi) = magnitude_range(ys.iter().map(Vec::as_slice));
-                Axis::Log(lo, hi)
-            }
-            Some(floor) => Axis::log(panel.ys(), floor, 1.5),
-            None => Axis::linear(panel.ys(), true),
-        };
+    let mut axes = Vec::with_capacity(panels.len());
+    for (i, (panel, area)) in panels.iter().zip(areas).enumerate() {
+        let pixels = plot_pixels(area, i + 1 == panels.len());
+        let mut y = y_axis(panel);
         if layout.equal_aspect {
-            (x, y) = equal_aspect(x, y, plot_pixels(area, x_desc.is_some()));
+            (x, y) = equal_aspect(x, y, pixels);
+        } else {
+            y = with_legend_room(area, panel, x, y, pixels)?;
         }
-        draw_panel(area, panel, x, y, x_desc, layout.integer_x)?;
+        axes.push((x, y));
     }
-    root.present()?;
-    Ok(())
+    Ok(axes)
+}
+
+fn y_axis(panel: &Panel) -> Axis {
+    match panel.log_floor {
+        Some(_) if panel.magnitude => {
+            let ys: Vec<Vec<f64>> = panel
+                .series
+                .iter()
+                .map(|s| s.points.iter().map(|p| p.1).collect())
+                .collect();
+            let (lo, hi) = magnitude_range(ys.iter().map(Vec::as_slice));
+            Axis::Log(lo, hi)
+        }
+        Some(floor) => Axis::log(panel.ys(), floor, 1.5),
+        None => Axis::linear(panel.ys(), true),
+    }
+}
+
+/// `y`, raised if the panel's legend covers data wherever it goes ([`legend_headroom`]).
+fn with_legend_room(
+    area: &Area,
+    panel: &Panel,
+    x: Axis,
+    y: Axis,
+    (w, h): (f64, f64),
+) -> Result<Axis, PlotError> {
+    let rows = panel.legend_rows();
+    if rows.is_empty() {
+        return Ok(y);
+    }
+    let size = legend_box(area, &rows, (w as u32, h as u32))?;
+    let frame = Frame {
+        x,
+        y,
+        x_desc: None,
+        integer_x: false,
+    };
+    Ok(legend_headroom(panel, &frame, size).unwrap_or(y))
 }
 
 /// The plotting area left inside `area` by the margins and label areas of [`draw_in`].
@@ -272,13 +389,8 @@ where
 
     let rows = panel.legend_rows();
     if !rows.is_empty() {
-        let corner = legend_corner(
-            area,
-            panel,
-            frame,
-            &rows,
-            chart.plotting_area().dim_in_pixel(),
-        )?;
+        let size = legend_box(area, &rows, chart.plotting_area().dim_in_pixel())?;
+        let (corner, _) = legend_corner(panel, frame, size);
         chart
             .configure_series_labels()
             .position(corner)
@@ -290,4 +402,63 @@ where
             .draw()?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::overlap::IDENTICAL_NOTE;
+    use super::super::panel::Series;
+    use super::super::style::color_of;
+    use super::*;
+
+    /// Three GWO runs that landed on one gain set are one line and one legend entry.
+    #[test]
+    fn identical_runs_share_one_legend_entry() {
+        super::super::fonts::ensure_font().unwrap();
+        let mut buffer = vec![0u8; (WIDTH * HEIGHT * 3) as usize];
+        let root = BitMapBackend::with_buffer(&mut buffer, (WIDTH, HEIGHT)).into_drawing_area();
+        let decay = |rate: f64| -> Vec<(f64, f64)> {
+            (0..1000)
+                .map(|i| (f64::from(i) * 1e-2, (-rate * f64::from(i) * 1e-2).exp()))
+                .collect()
+        };
+        let runs = [
+            ("manual 1", 0.1),
+            ("GWO ITSE", 1.0),
+            ("GWO IAE", 1.0),
+            ("GWO ITAE", 1.0),
+            ("fuzzy", 0.5),
+        ];
+        let panel = |scale: f64| {
+            let mut panel = Panel::new("e");
+            for (i, (_, rate)) in runs.iter().enumerate() {
+                panel = panel.with(Series::line(decay(rate * scale), color_of(i)).of_entry(i));
+            }
+            panel
+        };
+        let (top, bottom) = (panel(1.0), panel(2.0));
+        let legend = SideLegend {
+            entries: runs
+                .iter()
+                .enumerate()
+                .map(|(i, (label, _))| LegendEntry {
+                    label: label.to_string(),
+                    color: color_of(i),
+                    stroke: Stroke::Solid,
+                })
+                .collect(),
+            notes: vec!["a note of the figure".into()],
+        };
+        let (panels, legend) =
+            drawn_once(&root, &[&top, &bottom], &Layout::time(), &legend).unwrap();
+        let labels: Vec<&str> = legend.entries.iter().map(|e| e.label.as_str()).collect();
+        assert_eq!(labels, ["manual 1", "GWO ITSE = IAE = ITAE", "fuzzy"]);
+        assert_eq!(legend.entries[1].color, color_of(1));
+        assert_eq!(legend.notes, ["a note of the figure", IDENTICAL_NOTE]);
+        let drawn: Vec<Vec<Option<usize>>> = panels
+            .iter()
+            .map(|p| p.series.iter().map(|s| s.entry).collect())
+            .collect();
+        assert_eq!(drawn, [[Some(0), Some(1), Some(4)]; 2]);
+    }
 }

@@ -4,20 +4,24 @@
 use super::axes::{fmt_sig, LIMIT};
 use super::decimation::{decimate, thin_path, MAX_POINTS};
 use super::drawing::{write_figure, write_time_pair};
-use super::legend::LegendEntry;
-use super::magnitude::{magnitude, magnitude_label};
+use super::legend::{LegendEntry, SideLegend};
+use super::magnitude::{magnitude, magnitude_label, BELOW_AXIS_NOTE};
 use super::panel::{Layout, Mark, MarkShape, Panel, Series, Stroke};
 use super::style::{color_of, CHANNEL, MUTED, PALETTE, REFERENCE};
 use super::PlotError;
+use crate::summary::micros;
+use contract::report::Percentiles;
 use contract::TraceRow;
 use std::path::{Path, PathBuf};
 
-/// One latency distribution: (bucket upper edge in µs, count), buckets contiguous, each one
-/// spanning from the previous upper edge.
+/// One timing distribution: (bucket upper edge in µs, count), buckets contiguous, each one
+/// spanning from the previous upper edge, and the percentiles the run's summary prints for it,
+/// which the legend quotes (the buckets' edges only bound them).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct LatencySeries {
     pub name: String,
     pub buckets: Vec<(f64, u64)>,
+    pub summary: Percentiles,
 }
 
 const LYAPUNOV_FLOOR: f64 = 1e-16;
@@ -135,69 +139,130 @@ pub fn write_run_plots(
     Ok(written)
 }
 
-/// Recorded against replayed torques over time (`tuner replay`): τ₁ above, τ₂ below, the
-/// recorded as solid lines and the replayed dashed on top, so a divergence shows as a split.
+/// Recorded against replayed torques over time (`tuner replay`): τ₁ and τ₂ in the top two
+/// panels, the recorded as solid lines and the replayed dashed on top, so a divergence shows as
+/// a split; under them |Δτ| = |replayed − recorded| of both, on a log axis because a difference
+/// of 1e-12 and one of 1 N·m both matter, with the tolerance (when above 0) as a line. The
+/// legend is beside the panels: inside, it would cover the short |Δτ| panel's data.
 /// `cycles` holds (t, recorded τ, replayed τ).
 pub fn write_replay_plot(
     path: &Path,
     title: &str,
     cycles: &[(f64, [f64; 2], [f64; 2])],
+    tolerance: f64,
 ) -> Result<(), PlotError> {
-    let panel = |i: usize, label: &str| {
+    let torque = |i: usize, label: &str| {
         let recorded = decimate(cycles.iter().map(|c| (c.0, c.1[i])), MAX_POINTS);
         let replayed = decimate(cycles.iter().map(|c| (c.0, c.2[i])), MAX_POINTS);
         Panel::new(label)
             .zero_line()
-            .with(Series::line(recorded, CHANNEL[i]).labelled("recorded"))
-            .with(
-                Series::line(replayed, REFERENCE)
-                    .stroke(Stroke::Dashed)
-                    .labelled("replayed"),
-            )
+            .with(Series::line(recorded, CHANNEL[i]))
+            .with(Series::line(replayed, REFERENCE).stroke(Stroke::Dashed))
     };
-    write_time_pair(
+    let entry = |label: String, color, stroke| LegendEntry {
+        label,
+        color,
+        stroke,
+    };
+    let mut entries = vec![
+        entry("recorded τ₁".into(), CHANNEL[0], Stroke::Solid),
+        entry("recorded τ₂".into(), CHANNEL[1], Stroke::Solid),
+        entry("replayed".into(), REFERENCE, Stroke::Dashed),
+    ];
+    let mut difference = Panel::new(&magnitude_label("Δτ", "N·m")).magnitude_y();
+    for (i, name) in ["Δτ₁", "Δτ₂"].into_iter().enumerate() {
+        let dtau = |c: &(f64, [f64; 2], [f64; 2])| c.2[i] - c.1[i];
+        let points = decimate(cycles.iter().map(|c| (c.0, magnitude(dtau(c)))), MAX_POINTS);
+        difference = difference.with(Series::line(points, CHANNEL[i]));
+        let max = largest_difference(cycles, dtau);
+        entries.push(entry(
+            format!("|{name}|, max {max} N·m"),
+            CHANNEL[i],
+            Stroke::Solid,
+        ));
+    }
+    let tolerance_note = match tolerance_line(cycles, tolerance) {
+        Some(line) => {
+            difference = difference.with(Series::line(line, MUTED).stroke(Stroke::Dashed));
+            entries.push(entry(
+                format!("tolerance {tolerance} N·m"),
+                MUTED,
+                Stroke::Dashed,
+            ));
+            "Δτ = replayed − recorded."
+        }
+        None => "Δτ = replayed − recorded; tolerance 0: bit for bit.",
+    };
+    write_figure(
         path,
         &figure_title(title, "recorded and replayed torques"),
-        &panel(0, "τ₁ (N·m)"),
-        &panel(1, "τ₂ (N·m)"),
-        None,
+        &[&torque(0, "τ₁ (N·m)"), &torque(1, "τ₂ (N·m)"), &difference],
+        &Layout::time(),
+        Some(&side_legend(entries, &[tolerance_note, BELOW_AXIS_NOTE])),
     )
 }
 
-/// Draws latency distributions as step histograms on log–log axes, one colour per series.
+/// The tolerance across the replay's time span, where there is one above 0.
+fn tolerance_line(cycles: &[(f64, [f64; 2], [f64; 2])], tolerance: f64) -> Option<Vec<(f64, f64)>> {
+    let times = || cycles.iter().map(|c| c.0).filter(|t| t.is_finite());
+    let (t0, t1) = (times().reduce(f64::min)?, times().reduce(f64::max)?);
+    (tolerance > 0.0 && tolerance.is_finite()).then(|| vec![(t0, tolerance), (t1, tolerance)])
+}
+
+/// max |Δτ| as replay.json has it: a NaN counts as infinitely far, which the file writes as
+/// f64::MAX; printed as `tuner replay` prints it.
+fn largest_difference(
+    cycles: &[(f64, [f64; 2], [f64; 2])],
+    dtau: impl Fn(&(f64, [f64; 2], [f64; 2])) -> f64,
+) -> String {
+    let max = cycles.iter().map(|c| dtau(c).abs()).fold(0.0f64, |m, d| {
+        m.max(if d.is_nan() { f64::INFINITY } else { d })
+    });
+    let max = if max.is_finite() { max } else { f64::MAX };
+    format!("{max:e}")
+}
+
+/// Draws timing distributions (wake lateness, latency, compute time) as step histograms on
+/// log–log axes, one colour per series, each labelled with its summary's numbers.
 pub fn write_latency_histogram(
     path: &Path,
     title: &str,
     series: &[LatencySeries],
 ) -> Result<(), PlotError> {
-    let mut panel = Panel::new("count").log_y(COUNT_FLOOR);
+    let mut panel = Panel::new("cycles per bucket").log_y(COUNT_FLOOR);
     for (i, s) in series.iter().enumerate() {
-        let (points, summary) = histogram_steps(&s.buckets);
-        let label = match summary {
-            Some(sum) => format!(
-                "{}: n = {}, p50 ≤ {} µs, p99 ≤ {} µs, max ≤ {} µs",
-                s.name,
-                sum.count,
-                fmt_sig(sum.p50, 3),
-                fmt_sig(sum.p99, 3),
-                fmt_sig(sum.max, 3)
-            ),
-            None => format!("{}: no samples", s.name),
-        };
-        panel = panel.with(Series::line(points, color_of(i)).labelled(label));
+        panel = panel.with(
+            Series::line(histogram_steps(&s.buckets), color_of(i)).labelled(latency_label(s)),
+        );
     }
     let layout = Layout {
-        x_label: "latency (µs)".into(),
+        x_label: "time per cycle (µs, log scale)".into(),
         log_x: true,
         pad_x: true,
         ..Layout::time()
     };
     write_figure(
         path,
-        &figure_title(title, "latency"),
+        &figure_title(title, "loop timing"),
         &[&panel],
         &layout,
         None,
+    )
+}
+
+/// The legend row of one distribution: the figures the run's summary prints, as it prints them.
+fn latency_label(s: &LatencySeries) -> String {
+    let p = &s.summary;
+    if p.count == 0 {
+        return format!("{}: no samples", s.name);
+    }
+    format!(
+        "{}: n = {}, p50 {} µs, p99 {} µs, max {} µs",
+        s.name,
+        p.count,
+        micros(p.p50),
+        micros(p.p99),
+        micros(p.max)
     )
 }
 
@@ -231,7 +296,11 @@ pub fn write_overlay_plots(
         let mut series: Vec<Series> = runs
             .iter()
             .enumerate()
-            .map(|(i, (_, rows))| Series::line(time_series(rows, f), color_of(i)).stroke(stroke))
+            .map(|(i, (_, rows))| {
+                Series::line(time_series(rows, f), color_of(i))
+                    .stroke(stroke)
+                    .of_entry(i)
+            })
             .collect();
         // A chattering run paints a solid band; drawn first, the smooth runs stay visible on it.
         series.sort_by(|a, b| b.roughness().total_cmp(&a.roughness()));
@@ -261,7 +330,7 @@ pub fn write_overlay_plots(
         &title("velocity tracking"),
         &top,
         &bottom,
-        Some(&entries),
+        Some(&side_legend(entries, &[])),
     )?;
     written.push(path);
 
@@ -283,7 +352,7 @@ pub fn write_overlay_plots(
         &title("tracking errors"),
         &top,
         &bottom,
-        Some(&run_entries),
+        Some(&side_legend(run_entries.clone(), &[BELOW_AXIS_NOTE])),
     )?;
     written.push(path);
 
@@ -303,7 +372,7 @@ pub fn write_overlay_plots(
         &title("control torques"),
         &top,
         &bottom,
-        Some(&run_entries),
+        Some(&side_legend(run_entries.clone(), &[])),
     )?;
     written.push(path);
 
@@ -329,7 +398,7 @@ pub fn write_overlay_plots(
         &title("controller gains"),
         &top,
         &bottom,
-        Some(&entries),
+        Some(&side_legend(entries, &[])),
     )?;
     written.push(path);
 
@@ -375,19 +444,19 @@ pub fn write_convergence_plot(
     )
 }
 
+fn side_legend(entries: Vec<LegendEntry>, notes: &[&str]) -> SideLegend {
+    SideLegend {
+        entries,
+        notes: notes.iter().map(|n| n.to_string()).collect(),
+    }
+}
+
 fn time_series(rows: &[TraceRow], f: fn(&TraceRow) -> f64) -> Vec<(f64, f64)> {
     decimate(rows.iter().map(|r| (r.t, f(r))), MAX_POINTS)
 }
 
-struct HistogramSummary {
-    count: u64,
-    p50: f64,
-    p99: f64,
-    max: f64,
-}
-
 /// The outline of a step histogram, starting and ending on the floor so it reads as bars.
-fn histogram_steps(buckets: &[(f64, u64)]) -> (Vec<(f64, f64)>, Option<HistogramSummary>) {
+fn histogram_steps(buckets: &[(f64, u64)]) -> Vec<(f64, f64)> {
     let mut buckets: Vec<(f64, u64)> = buckets
         .iter()
         .copied()
@@ -407,7 +476,7 @@ fn histogram_steps(buckets: &[(f64, u64)]) -> (Vec<(f64, f64)>, Option<Histogram
         .position(|b| b.1 > 0)
         .zip(buckets.iter().rposition(|b| b.1 > 0));
     let Some((from, to)) = used else {
-        return (Vec::new(), None);
+        return Vec::new();
     };
     // The first used bucket's lower edge is the previous bucket's upper edge when there is one.
     let before = from.checked_sub(1).map(|i| buckets[i].0);
@@ -433,26 +502,7 @@ fn histogram_steps(buckets: &[(f64, u64)]) -> (Vec<(f64, f64)>, Option<Histogram
         lower = upper;
     }
     points.push((lower, COUNT_FLOOR));
-
-    let count = buckets.iter().fold(0u64, |n, b| n.saturating_add(b.1));
-    let quantile = |q: f64| {
-        let target = (q * count as f64).ceil().max(1.0);
-        let mut seen = 0u64;
-        for &(edge, c) in buckets {
-            seen = seen.saturating_add(c);
-            if seen as f64 >= target {
-                return edge;
-            }
-        }
-        lower
-    };
-    let summary = HistogramSummary {
-        count,
-        p50: quantile(0.5),
-        p99: quantile(0.99),
-        max: lower,
-    };
-    (points, Some(summary))
+    points
 }
 
 fn figure_title(context: &str, what: &str) -> String {
@@ -737,22 +787,34 @@ mod tests {
                 })
                 .collect()
         };
+        let summary = |p50: f64, count: u64| Percentiles {
+            p50,
+            p90: 2.0 * p50,
+            p99: 3.0 * p50,
+            p999: 4.0 * p50,
+            max: 10.0 * p50,
+            count,
+        };
         let series = vec![
             LatencySeries {
                 name: "controller step".into(),
                 buckets: buckets(20.0, 1e5),
+                summary: summary(20.04, 100_000),
             },
             LatencySeries {
                 name: "round trip".into(),
                 buckets: buckets(60.0, 3e4),
+                summary: summary(60.0, 30_000),
             },
             LatencySeries {
                 name: "empty".into(),
                 buckets: vec![],
+                summary: Percentiles::default(),
             },
             LatencySeries {
                 name: "garbage".into(),
                 buckets: vec![(0.0, 5), (f64::NAN, 3), (-1.0, 1), (5.0, 0)],
+                summary: summary(f64::NAN, 9),
             },
         ];
         let path = dir.path().join("latency.png");
@@ -764,8 +826,71 @@ mod tests {
         let single = [LatencySeries {
             name: "one".into(),
             buckets: vec![(7.0, u64::MAX)],
+            summary: summary(7.0, u64::MAX),
         }];
         write_latency_histogram(&path, "single", &single).unwrap();
+    }
+
+    /// The legend quotes the run summary's numbers, rounded as the summary prints them.
+    #[test]
+    fn the_latency_legend_quotes_the_summary() {
+        let series = LatencySeries {
+            name: "state→torque latency".into(),
+            buckets: vec![(20.0, 3), (2465.0, 1)],
+            summary: Percentiles {
+                p50: 17.43,
+                p90: 30.0,
+                p99: 1042.86,
+                p999: 2000.0,
+                max: 2355.04,
+                count: 4,
+            },
+        };
+        assert_eq!(
+            latency_label(&series),
+            "state→torque latency: n = 4, p50 17.4 µs, p99 1042.9 µs, max 2355.0 µs"
+        );
+        let none = LatencySeries {
+            name: "controller compute".into(),
+            ..Default::default()
+        };
+        assert_eq!(latency_label(&none), "controller compute: no samples");
+    }
+
+    #[test]
+    fn replay_plot_is_written() {
+        let dir = dir();
+        let cycles: Vec<(f64, [f64; 2], [f64; 2])> = (0..5_000)
+            .map(|i| {
+                let t = i as f64 * 1e-3;
+                let tau = [5.0 * (-t).exp(), 0.1 * (3.0 * t).sin()];
+                let drift = if t < 2.0 { 0.0 } else { 1e-6 * (t - 2.0) };
+                (t, tau, [tau[0] + drift, tau[1] - 3.0 * drift])
+            })
+            .collect();
+        let path = dir.path().join("replay.png");
+        let title = format!("replay of /a/long/path/{}run.mcap", "folder/".repeat(30));
+        write_replay_plot(&path, &title, &cycles, 1e-6).unwrap();
+        assert_png(&path, 15_000);
+        keep(std::slice::from_ref(&path), "");
+        write_replay_plot(&path, "", &[], 0.0).unwrap();
+        assert_png(&path, 1_000);
+        let nan = [(0.0, [1.0, f64::NAN], [1.0, 2.0])];
+        write_replay_plot(&path, "nan", &nan, 0.0).unwrap();
+    }
+
+    #[test]
+    fn the_largest_difference_is_printed_as_the_replay_prints_it() {
+        let cycles = [
+            (0.0, [1.0, 0.0], [1.5, f64::NAN]),
+            (1.0, [1.0, 0.0], [0.25, 0.0]),
+        ];
+        assert_eq!(largest_difference(&cycles, |c| c.2[0] - c.1[0]), "7.5e-1");
+        assert_eq!(
+            largest_difference(&cycles, |c| c.2[1] - c.1[1]),
+            format!("{:e}", f64::MAX)
+        );
+        assert_eq!(largest_difference(&[], |c| c.2[0] - c.1[0]), "0e0");
     }
 
     #[test]

@@ -26,11 +26,16 @@ pub fn magnitude(v: f64) -> f64 {
     v.abs().clamp(MAGNITUDE_FLOOR, LIMIT)
 }
 
-/// An axis label that says the axis is log |·| and where zero went, e.g.
-/// `|e_v| (m/s), log, < 1e-9 at 1e-9`.
+/// An axis label that says the axis is log |·|, e.g. `|e_v| (m/s), log scale`. Where the
+/// values below the axis went is the figure's note, [`BELOW_AXIS_NOTE`]: said once for both
+/// panels, and the label stays short enough for its panel's height.
 pub fn magnitude_label(quantity: &str, unit: &str) -> String {
-    format!("|{quantity}| ({unit}), log, < {MAGNITUDE_FLOOR:e} at {MAGNITUDE_FLOOR:e}")
+    format!("|{quantity}| ({unit}), log scale")
 }
+
+/// Where a magnitude below the axis is drawn: zero crossings and exact zeros land there.
+pub(super) const BELOW_AXIS_NOTE: &str =
+    "|·| below an axis (a zero crossing, or 0) is drawn on its bottom edge.";
 
 /// The y range `(lo, hi)` of a log axis of magnitudes, one slice per source. The top is the
 /// largest value, padded. The bottom is the lowest of the sources' 5th percentiles, padded, so
@@ -116,9 +121,6 @@ mod tests {
         assert_eq!(magnitude(-0.0), MAGNITUDE_FLOOR);
         assert_eq!(magnitude(-2.0), 2.0);
         assert!(magnitude(f64::NAN).is_nan());
-        assert_eq!(
-            magnitude_label("e_v", "m/s"),
-            "|e_v| (m/s), log, < 1e-9 at 1e-9"
-        );
+        assert_eq!(magnitude_label("e_v", "m/s"), "|e_v| (m/s), log scale");
     }
 }

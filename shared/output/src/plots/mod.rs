@@ -9,6 +9,10 @@
 //! so axis spans stay finite, a constant series gets a small nonzero span, and an empty plot is
 //! still written (with a "no data" note) so callers always get the same set of files.
 //!
+//! A title is set as large as fits the canvas and shortened in the middle beyond that. In the
+//! overlays, runs whose lines are the same at the figure's resolution are drawn once under a
+//! combined label, and a run mostly hidden under later lines says so in its label.
+//!
 //! The text's font is a file read the first time a figure is drawn ([`FONT_ENV`] overrides the
 //! search), so a run that draws nothing reads no font and maps no font library. Magnitudes that
 //! sources are compared by go on a log axis by one rule, [`magnitude_range`].
@@ -21,9 +25,11 @@ mod fonts;
 mod frame;
 mod legend;
 mod magnitude;
+mod overlap;
 mod panel;
 mod style;
 mod sweep;
+mod title;
 
 pub use figures::{
     write_convergence_plot, write_latency_histogram, write_overlay_plots, write_replay_plot,

@@ -9,8 +9,11 @@ pub(super) enum Stroke {
     Dashed,
 }
 
+#[derive(Clone)]
 pub(super) struct Series {
     pub(super) label: Option<String>,
+    /// The side-legend entry (a run of an overlay) the series belongs to.
+    pub(super) entry: Option<usize>,
     pub(super) color: RGBColor,
     pub(super) stroke: Stroke,
     pub(super) markers: bool,
@@ -21,6 +24,7 @@ impl Series {
     pub(super) fn line(points: Vec<(f64, f64)>, color: RGBColor) -> Self {
         Self {
             label: None,
+            entry: None,
             color,
             stroke: Stroke::Solid,
             markers: false,
@@ -34,6 +38,12 @@ impl Series {
 
     pub(super) fn labelled(mut self, label: impl Into<String>) -> Self {
         self.label = Some(label.into());
+        self
+    }
+
+    /// Belongs to side-legend entry `entry`, so that lines of one entry are told from others'.
+    pub(super) fn of_entry(mut self, entry: usize) -> Self {
+        self.entry = Some(entry);
         self
     }
 
@@ -72,6 +82,7 @@ pub(super) enum MarkShape {
     Square,
 }
 
+#[derive(Clone)]
 pub(super) struct Mark {
     pub(super) label: String,
     pub(super) at: (f64, f64),
@@ -79,6 +90,7 @@ pub(super) struct Mark {
     pub(super) shape: MarkShape,
 }
 
+#[derive(Clone)]
 pub(super) struct Panel {
     pub(super) y_label: String,
     pub(super) series: Vec<Series>,

@@ -8,6 +8,7 @@
 use super::style::{
     color_of, FONT, HEIGHT, MARGIN, MUTED, WIDTH, X_LABEL_AREA_WITH_DESC, Y_LABEL_AREA,
 };
+use super::title::{titled, SUBTITLE_SIZE, TITLE_SIZE};
 use super::PlotError;
 use plotters::coord::ranged1d::{Ranged, ValueFormatter};
 use plotters::coord::types::RangedCoordf64;
@@ -20,6 +21,8 @@ pub struct SweepMeasure {
     /// The PNG is `sweep_<file_stem>.png`.
     pub file_stem: String,
     pub title: String,
+    /// The line under the title: what the draws vary.
+    pub subtitle: String,
     pub y_label: String,
     /// (label, the values of its completed runs).
     pub sources: Vec<(String, Vec<f64>)>,
@@ -86,10 +89,16 @@ fn write_box_plot(path: &Path, m: &SweepMeasure) -> Result<(), PlotError> {
     }
     let root = BitMapBackend::new(path, (WIDTH, HEIGHT)).into_drawing_area();
     root.fill(&WHITE)?;
+    let body = titled(
+        &root,
+        &[
+            (&m.title, TITLE_SIZE, FontStyle::Bold),
+            (&m.subtitle, SUBTITLE_SIZE, FontStyle::Normal),
+        ],
+    )?;
     let n = boxes.len().max(1);
-    let mut builder = ChartBuilder::on(&root);
+    let mut builder = ChartBuilder::on(&body);
     builder
-        .caption(&m.title, (FONT, 22))
         .margin(MARGIN)
         .x_label_area_size(X_LABEL_AREA_WITH_DESC)
         .y_label_area_size(Y_LABEL_AREA);
@@ -216,6 +225,7 @@ mod tests {
         let measures = [SweepMeasure {
             file_stem: "iae".into(),
             title: "IAE".into(),
+            subtitle: "uncertainty: none".into(),
             y_label: "IAE".into(),
             sources: vec![("a".into(), vec![1.0, 2.0, 3.0]), ("b".into(), vec![])],
         }];
