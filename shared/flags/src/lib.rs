@@ -4,6 +4,8 @@
 //! and the exit code. Only the binary packages (`tuner`, `supervisor`) depend on it.
 
 pub mod logging;
+pub mod numbers;
 pub mod run;
 
+pub use numbers::whole;
 pub use run::{gains_from_flags, ControllerCommandArgs, RunArgs, SchedulerArgs};

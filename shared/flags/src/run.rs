@@ -22,13 +22,13 @@ pub struct RunArgs {
     #[arg(long, default_value = "sc")]
     pub law: LawKind,
     /// Gains as k1,k2,t1,t2 (default 455,497,0.004,0.003).
-    #[arg(long, conflicts_with = "gains_file")]
+    #[arg(long, conflicts_with = "gains_file", allow_hyphen_values = true)]
     pub gains: Option<String>,
     /// A gain file (TOML with k1, k2, t1, t2 and an optional source), e.g. from `tuner gwo`.
     #[arg(long)]
     pub gains_file: Option<PathBuf>,
     /// Override the scenario's horizon (s).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// A fault plan (TOML `[[fault]]` entries), added to the scenario's own faults. Offline
     /// runs take its physics faults (disturbance, sensor-noise, sensor-bias, torque-saturation,

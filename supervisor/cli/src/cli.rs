@@ -107,6 +107,54 @@ mod tests {
         }
     }
 
+    /// `--minutes -1` reaches our check (which names the flag) instead of clap's "unexpected
+    /// argument": every flag that takes a number takes a negative one.
+    #[test]
+    fn every_numeric_flag_takes_a_negative_value() {
+        use clap::CommandFactory;
+        let not_numeric = [
+            "scenario",
+            "law",
+            "mode",
+            "scheduler",
+            "out",
+            "run",
+            "run-id",
+            "gains-file",
+            "faults",
+            "fuzzy-config",
+            "kinds",
+            "live",
+            "controller-cmd",
+        ];
+        let refusing =
+            flags::numbers::refusing_negative_values(&Cli::command(), &not_numeric, &["gains"]);
+        assert_eq!(refusing, Vec::<String>::new());
+    }
+
+    #[test]
+    fn a_negative_number_reaches_the_check_that_names_its_flag() {
+        let parse = |args: &[&str]| {
+            let argv = ["supervisor", "soak"].iter().chain(args).copied();
+            match Cli::try_parse_from(argv).map(|c| c.command) {
+                Ok(Command::Soak(soak)) => soak.plan().map(|_| ()).map_err(|e| e.to_string()),
+                Ok(other) => panic!("parsed as {other:?}"),
+                Err(e) => Err(e.to_string()),
+            }
+        };
+        assert_eq!(
+            parse(&["--minutes", "-1"]).unwrap_err(),
+            "command line: field `--minutes`: is -1; it must be a finite number > 0"
+        );
+        let err = parse(&["--minutes", "1", "--seed", "-1"]).unwrap_err();
+        assert!(
+            err.starts_with(
+                "error: invalid value '-1' for '--seed <SEED>': it must be a whole number >= 0"
+            ),
+            "{err}"
+        );
+    }
+
     #[test]
     fn the_command_line_is_well_formed() {
         use clap::CommandFactory;

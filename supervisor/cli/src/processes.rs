@@ -6,6 +6,7 @@
 use clap::Args;
 use contract::LawKind;
 use controller_process::ControllerConfig;
+use flags::whole;
 use ipc::ProcessOptions;
 use plant_process::{Mode, PlantConfig};
 
@@ -16,13 +17,13 @@ pub struct ProcessFlags {
     #[arg(long)]
     pub rt: bool,
     /// SCHED_FIFO priority (default: the plant 80, the controller 70).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub rt_priority: Option<i32>,
-    #[arg(long)]
+    #[arg(long, value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub cpu: Option<usize>,
     /// The supervisor that started this process: its peers' samples are taken only from
     /// processes it started. Without it, from any publisher whose port has the peer's name.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub supervisor_pid: Option<i32>,
 }
 
@@ -49,16 +50,16 @@ pub struct PlantFlags {
     #[arg(long, default_value = "realtime", value_name = "realtime|lockstep")]
     pub mode: Mode,
     /// Busy-wait the last microseconds before each deadline (tighter wakes, one core busy).
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub spin_us: u64,
     /// Fail-safe after this many on-time cycles without fresh torque.
-    #[arg(long, default_value_t = plant::DEFAULT_FAILSAFE_AFTER)]
+    #[arg(long, default_value_t = plant::DEFAULT_FAILSAFE_AFTER, value_parser = whole::<u32>, allow_negative_numbers = true)]
     pub failsafe_after: u32,
     /// How long to wait for the controller and supervisor at start-up (ms).
-    #[arg(long, default_value_t = PlantConfig::DEFAULT_HANDSHAKE_TIMEOUT_MS)]
+    #[arg(long, default_value_t = PlantConfig::DEFAULT_HANDSHAKE_TIMEOUT_MS, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub handshake_timeout_ms: u64,
     /// Lockstep: give up when the torque for a state takes longer than this (ms).
-    #[arg(long, default_value_t = PlantConfig::DEFAULT_TORQUE_TIMEOUT_MS)]
+    #[arg(long, default_value_t = PlantConfig::DEFAULT_TORQUE_TIMEOUT_MS, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub torque_timeout_ms: u64,
     #[command(flatten)]
     pub process: ProcessFlags,
@@ -90,7 +91,7 @@ pub struct ControllerFlags {
     #[arg(long, default_value = "sc")]
     pub law: LawKind,
     /// Initial gains k1,k2,t1,t2 (gain-set id 0; default 455,497,0.004,0.003).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub gains: Option<String>,
     /// Lockstep: before answering state k+1, wait for the gain set computed from state k (the
     /// online fuzzy scheduler), so the run is deterministic.

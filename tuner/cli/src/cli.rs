@@ -72,6 +72,42 @@ mod tests {
         Cli::command().debug_assert();
     }
 
+    /// `--duration -1` reaches our check (which names the flag) instead of clap's "unexpected
+    /// argument": every flag that takes a number takes a negative one.
+    #[test]
+    fn every_numeric_flag_takes_a_negative_value() {
+        let not_numeric = [
+            "scenario",
+            "law",
+            "criterion",
+            "function",
+            "risk",
+            "scheduler",
+            "out",
+            "config",
+            "fuzzy-config",
+            "gains-file",
+            "faults",
+        ];
+        let lists = ["gains", "k-bounds", "t-bounds", "torque-limit", "shard"];
+        let refusing =
+            flags::numbers::refusing_negative_values(&Cli::command(), &not_numeric, &lists);
+        assert_eq!(refusing, Vec::<String>::new());
+    }
+
+    #[test]
+    fn a_negative_count_is_refused_by_its_flag() {
+        let err = Cli::try_parse_from(["tuner", "gwo", "--criterion", "ise", "--wolves", "-1"])
+            .unwrap_err();
+        assert_eq!(err.kind(), clap::error::ErrorKind::ValueValidation);
+        assert!(
+            err.to_string().starts_with(
+                "error: invalid value '-1' for '--wolves <WOLVES>': it must be a whole number >= 0"
+            ),
+            "{err}"
+        );
+    }
+
     #[test]
     fn risk_takes_its_three_names_and_only_them() {
         for (text, ok) in [

@@ -379,6 +379,45 @@ fn bad_input_exits_2_naming_the_flag_or_the_file_and_field() {
     );
 }
 
+/// A negative number after a flag is its value, refused by our check that names the flag, not
+/// clap's "unexpected argument '-1' found".
+#[test]
+fn negative_numbers_are_values_refused_by_their_flag() {
+    let dir = tempdir();
+    let d = dir.path();
+    refused(
+        d,
+        &["gwo", "--criterion", "ise", "--duration", "-1"],
+        &["command line: field `--duration`: is -1; it must be a finite number of seconds > 0"],
+    );
+    refused(
+        d,
+        &["sim", "--gains", "-455,497,0.004,0.003"],
+        &["command line: field `--gains k1`: is -455; it must be > 0"],
+    );
+    refused(
+        d,
+        &[
+            "sweep",
+            "--gains",
+            "455,497,0.004,0.003",
+            "--gains",
+            "-1,2,3,4",
+        ],
+        &["command line: field `--gains k1`: is -1; it must be > 0"],
+    );
+    refused(
+        d,
+        &["replay", "somewhere", "--tolerance", "-1"],
+        &["command line: field `--tolerance`: is -1; it must be a finite number of N·m >= 0"],
+    );
+    refused(
+        d,
+        &["sweep", "--runs", "-1"],
+        &["invalid value '-1' for '--runs <RUNS>': it must be a whole number >= 0"],
+    );
+}
+
 #[test]
 fn compare_writes_the_table_the_json_and_overlay_plots_for_both_variants() {
     let dir = tempdir();

@@ -2,6 +2,7 @@
 
 use clap::Args;
 use contract::{ConfigError, GainFile, GainSet, COMMAND_LINE};
+use flags::whole;
 use ipc::RunId;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -14,7 +15,7 @@ pub struct GainsArgs {
     #[arg(long)]
     pub run: String,
     /// k1,k2,t1,t2
-    #[arg(long, conflicts_with = "gains_file")]
+    #[arg(long, conflicts_with = "gains_file", allow_hyphen_values = true)]
     pub gains: Option<String>,
     /// A gain file (e.g. from `tuner gwo`).
     #[arg(long)]
@@ -26,7 +27,7 @@ pub struct GainsArgs {
     #[arg(long, hide = true)]
     pub unchecked: bool,
     /// How long to wait for the controller's answer (ms).
-    #[arg(long, default_value_t = 3000)]
+    #[arg(long, default_value_t = 3000, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub timeout_ms: u64,
 }
 

@@ -23,7 +23,12 @@ pub struct LiveArgs {
     pub live: Option<String>,
     /// Thin /state and /torque to at most HZ messages per second each for the live view (the
     /// recording keeps every sample). Default: all of them, 1 kHz.
-    #[arg(long, value_name = "HZ", requires = "live")]
+    #[arg(
+        long,
+        value_name = "HZ",
+        requires = "live",
+        allow_negative_numbers = true
+    )]
     pub live_rate: Option<f64>,
 }
 

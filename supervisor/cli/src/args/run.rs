@@ -4,7 +4,7 @@ use super::live::LiveArgs;
 use clap::Args;
 use contract::{ConfigError, SchedulerKind};
 use controller::GainSchedule;
-use flags::{ControllerCommandArgs, RunArgs, SchedulerArgs};
+use flags::{whole, ControllerCommandArgs, RunArgs, SchedulerArgs};
 use output::OutputOptions;
 use plant_process::Mode;
 use std::path::PathBuf;
@@ -30,10 +30,10 @@ pub struct SupervisorRunArgs {
     #[arg(long)]
     pub rt: bool,
     /// The plant busy-waits the last microseconds before each deadline.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub spin_us: u64,
     /// The plant brakes on its own after this many on-time cycles without fresh torque.
-    #[arg(long, default_value_t = plant::DEFAULT_FAILSAFE_AFTER)]
+    #[arg(long, default_value_t = plant::DEFAULT_FAILSAFE_AFTER, value_parser = whole::<u32>, allow_negative_numbers = true)]
     pub failsafe_after: u32,
     #[arg(long)]
     pub no_plots: bool,
@@ -44,10 +44,10 @@ pub struct SupervisorRunArgs {
     #[arg(long, conflicts_with = "live")]
     pub no_mcap: bool,
     /// How often a controller that dies mid-run is restarted.
-    #[arg(long, default_value_t = DEFAULT_MAX_RESTARTS)]
+    #[arg(long, default_value_t = DEFAULT_MAX_RESTARTS, value_parser = whole::<u32>, allow_negative_numbers = true)]
     pub max_restarts: u32,
     /// Wait before the first restart (ms); doubled for each further one.
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = 20, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub restart_backoff_ms: u64,
     #[command(flatten)]
     pub live: LiveArgs,

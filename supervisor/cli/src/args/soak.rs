@@ -4,6 +4,7 @@ use super::live::LiveArgs;
 use clap::Args;
 use contract::inputs::resolve_scenario;
 use contract::{ConfigError, COMMAND_LINE};
+use flags::whole;
 use std::path::PathBuf;
 use supervisor_core::soak::{
     fault_kind, kind_name, DrawFault, SoakPlan, FAULT_KINDS, FAULT_SPACING_S, MIN_RUN_DURATION_S,
@@ -13,7 +14,7 @@ use supervisor_core::soak::{
 pub struct SoakArgs {
     /// Wall time to soak for (minutes, e.g. 0.5); the run in progress is finished, and there is
     /// always at least one run.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub minutes: f64,
     /// The soak folder (default: runs/soak-<time>); each run goes to <out>/run-NNN.
     #[arg(long)]
@@ -22,10 +23,10 @@ pub struct SoakArgs {
     #[arg(long, default_value = "slalom")]
     pub scenario: String,
     /// Simulated length of each run (s); faults fall in [1 s, duration − 1 s].
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
     pub run_duration: f64,
     /// Seed of the fault plans (default: from the clock; soak.json records it).
-    #[arg(long)]
+    #[arg(long, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub seed: Option<u64>,
     /// Draw only these fault kinds (comma-separated; default: every kind the soak knows).
     #[arg(long, value_delimiter = ',')]

@@ -5,6 +5,7 @@ use clap::Args;
 use contract::inputs::{resolve_scenario, COMMAND_LINE};
 use contract::{ConfigError, Criterion, LawKind};
 use controller::schedule::fuzzy_scheduler_for_law;
+use flags::whole;
 use std::path::PathBuf;
 use tuner_core::compare::{AsGiven, CompareRequest};
 
@@ -34,7 +35,7 @@ pub struct CompareArgs {
     pub robust: RobustArgs,
     /// Draws of the held-out sweep (draws N to N + this − 1 of the same seed, so none of
     /// them was seen in tuning).
-    #[arg(long, default_value_t = 200, requires = "robust")]
+    #[arg(long, default_value_t = 200, requires = "robust", value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub held_out: u64,
 }
 

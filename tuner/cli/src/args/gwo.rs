@@ -23,7 +23,7 @@ pub struct GwoArgs {
     #[command(flatten)]
     pub optimiser: OptimiserArgs,
     /// Override the scenario's horizon (s).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Torque limits |τ1|,|τ2| in N·m set on the scenario's plant (0 turns a channel's off).
     #[arg(long, allow_hyphen_values = true)]

@@ -3,6 +3,7 @@
 use super::values::{parse_function, require_positive};
 use clap::Args;
 use contract::ConfigError;
+use flags::whole;
 use tuner_core::benchmark_functions::BenchmarkFunction;
 use tuner_core::gwo::GwoConfig;
 use tuner_core::gwo_benchmark::GwoBenchmarkRequest;
@@ -13,17 +14,17 @@ pub struct GwoBenchmarkArgs {
     /// sphere Σ (x + 0.5)²), or f6-step for the floored step function Table 1 prints.
     #[arg(long, value_parser = parse_function)]
     pub function: BenchmarkFunction,
-    #[arg(long, default_value_t = tuner_core::benchmark_functions::DIMENSION)]
+    #[arg(long, default_value_t = tuner_core::benchmark_functions::DIMENSION, value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub dim: usize,
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = 30, value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub wolves: usize,
-    #[arg(long, default_value_t = 500)]
+    #[arg(long, default_value_t = 500, value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub iterations: usize,
     /// Seed of the optimiser (and of F7's noise).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub seed: u64,
     /// Threads (0: all cores); the result does not depend on it.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub threads: usize,
 }
 

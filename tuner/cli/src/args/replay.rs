@@ -16,7 +16,7 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub law: Option<LawKind>,
     /// Replace the recorded gains with one set k1,k2,t1,t2 for every cycle.
-    #[arg(long, conflicts_with = "gains_file")]
+    #[arg(long, conflicts_with = "gains_file", allow_hyphen_values = true)]
     pub gains: Option<String>,
     /// Replace the recorded gains with a gain file's set (TOML with k1, k2, t1, t2).
     #[arg(long)]
@@ -24,7 +24,7 @@ pub struct ReplayArgs {
     #[command(flatten)]
     pub scheduler: SchedulerArgs,
     /// The largest |Δτ| (N·m) that still counts as the same torque; 0 asks for bit for bit.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub tolerance: f64,
     /// Write replay.json and replay.png (recorded against replayed torques) into this folder.
     #[arg(long)]

@@ -6,6 +6,7 @@ use contract::gains::GainFile;
 use contract::inputs::{resolve_scenario, COMMAND_LINE};
 use contract::{ConfigError, GainSet, LawKind};
 use controller::schedule::fuzzy_scheduler_for_law;
+use flags::whole;
 use std::path::PathBuf;
 use tuner_core::gwo::GwoConfig;
 use tuner_core::sweep::stats::Measure;
@@ -52,29 +53,29 @@ impl MergeArgs {
 #[derive(Debug, Clone, Args)]
 pub struct SweepArgs {
     /// Draws of the model; every gain source runs on each.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub runs: u64,
     /// Seed of the draws.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub seed: u64,
     /// What varies: a TOML spec (docs/SWEEPS.md), or a number PCT for every plant parameter
     /// uniform within ±PCT %. Without it every draw is the scenario itself.
-    #[arg(long, value_name = "SPEC")]
+    #[arg(long, value_name = "SPEC", allow_negative_numbers = true)]
     pub uncertainty: Option<String>,
     /// A fixed torque delay (ms) added to every draw (overrides the spec's actuator.delay_ms).
-    #[arg(long, value_name = "MS")]
+    #[arg(long, value_name = "MS", allow_negative_numbers = true)]
     pub delay_ms: Option<f64>,
     /// The nominal scenario (name or TOML file).
     #[arg(long, default_value = "slalom")]
     pub scenario: String,
     /// Override the scenario's horizon (s).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Control law: sc, sc-discrete, pi or smc.
     #[arg(long, default_value = "sc")]
     pub law: LawKind,
     /// A gain source k1,k2,t1,t2 (repeatable).
-    #[arg(long, value_name = "K1,K2,T1,T2")]
+    #[arg(long, value_name = "K1,K2,T1,T2", allow_hyphen_values = true)]
     pub gains: Vec<String>,
     /// A gain file as a source, e.g. from `tuner gwo` (repeatable).
     #[arg(long, value_name = "FILE")]
@@ -90,17 +91,17 @@ pub struct SweepArgs {
     #[arg(long)]
     pub compare: bool,
     /// Seed of the GWO runs of --compare.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub gwo_seed: u64,
     /// The measure that picks each source's worst draw and heads the table: ise, itse, iae,
     /// itae, peak_torque or torque_variation.
     #[arg(long, default_value = "iae", value_parser = Measure::parse)]
     pub criterion: Measure,
     /// Threads (0: all cores); the result does not depend on it.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub threads: usize,
     /// Run one slice K of N (1 ≤ K ≤ N) of the draws; `tuner sweep merge` joins the slices.
-    #[arg(long, value_name = "K/N")]
+    #[arg(long, value_name = "K/N", allow_hyphen_values = true)]
     pub shard: Option<String>,
     /// Output folder (default: runs/sweep-<scenario>-<time>).
     #[arg(long)]

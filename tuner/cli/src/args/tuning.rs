@@ -6,6 +6,7 @@ use super::values::{parse_pair, require_positive, risk_parser};
 use clap::Args;
 use contract::inputs::COMMAND_LINE;
 use contract::{ConfigError, Criterion, FieldError, LawKind, Scenario};
+use flags::whole;
 use tuner_core::gwo::GwoConfig;
 use tuner_core::risk::Risk;
 use tuner_core::robust::RobustTuning;
@@ -15,16 +16,16 @@ use tuner_core::tuning::TuningProblem;
 #[derive(Debug, Clone, Args)]
 pub struct OptimiserArgs {
     /// Population size.
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = 30, value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub wolves: usize,
     /// Iterations; a run makes wolves × iterations simulations.
-    #[arg(long, default_value_t = 25)]
+    #[arg(long, default_value_t = 25, value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub iterations: usize,
     /// Seed of every random number of the run.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub seed: u64,
     /// Threads evaluating the population (0: all cores); the result does not depend on it.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = whole::<usize>, allow_negative_numbers = true)]
     pub threads: usize,
     /// Bounds of k1 and k2, as lo,hi.
     #[arg(long, default_value = "1,500", allow_hyphen_values = true)]
@@ -81,20 +82,30 @@ fn tuning_flag(err: FieldError) -> ConfigError {
 #[derive(Debug, Clone, Args)]
 pub struct RobustArgs {
     /// Tune on the risk of the criterion over N draws of the model (fixed for the whole run).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub robust: Option<u64>,
     /// What the draws vary: a TOML spec (docs/SWEEPS.md) or PCT for every plant parameter
     /// within ±PCT %; with --robust.
-    #[arg(long, value_name = "SPEC", requires = "robust")]
+    #[arg(
+        long,
+        value_name = "SPEC",
+        requires = "robust",
+        allow_negative_numbers = true
+    )]
     pub uncertainty: Option<String>,
     /// A fixed torque delay (ms) in every draw; with --robust.
-    #[arg(long, value_name = "MS", requires = "robust")]
+    #[arg(
+        long,
+        value_name = "MS",
+        requires = "robust",
+        allow_negative_numbers = true
+    )]
     pub delay_ms: Option<f64>,
     /// The risk over the draws that is minimised.
     #[arg(long, value_parser = risk_parser(), default_value = "mean", requires = "robust")]
     pub risk: Risk,
     /// Seed of the draws (default: the optimiser's --seed).
-    #[arg(long, requires = "robust")]
+    #[arg(long, requires = "robust", value_parser = whole::<u64>, allow_negative_numbers = true)]
     pub draw_seed: Option<u64>,
 }
 
