@@ -46,15 +46,18 @@ for _ in $(seq "$repeat"); do
       --out "$out/sweep1000"
   done
 done
+# tuner gwo refuses to replace an earlier run's files, and older binaries have no --force.
 for criterion in ise itse iae itae; do
   for _ in $(seq "$repeat"); do
     for bin in "$@"; do
+      rm -f "$out/gwo-$criterion"/gains*
       timed "gwo-$criterion" "$bin" gwo --criterion "$criterion" \
         --out "$out/gwo-$criterion/gains.toml"
     done
   done
 done
 for bin in "$@"; do
+  rm -f "$out/robust"/gains*
   timed robust32 "$bin" gwo --criterion iae --robust 32 --uncertainty 20 --delay-ms 3 \
     --out "$out/robust/gains.toml"
 done

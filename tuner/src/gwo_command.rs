@@ -5,8 +5,8 @@ use crate::progress::iteration_bar;
 use crate::robust::RobustTuning;
 use crate::tuning::{tune, TuningProblem, PENALTY};
 use crate::tuning_files::{write_tuning, TuningFiles};
-use contract::Status;
-use std::path::PathBuf;
+use contract::{ConfigError, GainFile, Status};
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// `tuner gwo`, resolved.
@@ -19,6 +19,50 @@ pub struct GwoRequest {
     pub robust: Option<RobustTuning>,
     /// The gain file to write (default runs/gwo-<criterion>-<seed>/gains.toml).
     pub out: Option<PathBuf>,
+    /// Replace the gain file and the files beside it if they exist; without it they are kept
+    /// and the run is refused before it starts.
+    pub overwrite: bool,
+}
+
+impl GwoRequest {
+    /// `out`, or runs/gwo-<criterion>-<seed>/gains.toml.
+    pub fn gains_path(&self) -> PathBuf {
+        self.out.clone().unwrap_or_else(|| {
+            PathBuf::from("runs")
+                .join(format!(
+                    "gwo-{}-{}",
+                    self.problem.criterion.name(),
+                    self.config.seed
+                ))
+                .join("gains.toml")
+        })
+    }
+}
+
+/// Refuses to replace what an earlier run wrote, unless asked to: a robust set is not lost to a
+/// plain run of the same criterion and seed.
+fn refuse_to_overwrite(files: &TuningFiles, overwrite: bool) -> Result<(), ConfigError> {
+    let Some(path) = files.existing().filter(|_| !overwrite) else {
+        return Ok(());
+    };
+    Err(ConfigError::new(
+        path.display().to_string(),
+        "",
+        format!(
+            "exists already{}; tuner gwo does not overwrite it: give --out FILE to write \
+             elsewhere, or --force to replace it and the files beside it",
+            earlier_source(path)
+        ),
+    ))
+}
+
+/// ` (source = "…")` of an existing gain file, to say which set would be lost.
+fn earlier_source(path: &Path) -> String {
+    GainFile::load(path)
+        .ok()
+        .and_then(|f| f.source)
+        .map(|source| format!(" (source = {source:?})"))
+        .unwrap_or_default()
 }
 
 /// Runs `tuner gwo`: 0 when the best gain set completes the scenario, 3 when even it does not.
@@ -26,6 +70,8 @@ pub fn run(request: &GwoRequest) -> anyhow::Result<i32> {
     let config = request.config;
     let mut problem = request.problem.clone();
     let criterion = problem.criterion;
+    let files = TuningFiles::beside(&request.gains_path());
+    refuse_to_overwrite(&files, request.overwrite)?;
     let record = match &request.robust {
         Some(robust) => {
             problem.robust = Some(robust.criterion(&problem.scenario)?);
@@ -33,12 +79,6 @@ pub fn run(request: &GwoRequest) -> anyhow::Result<i32> {
         }
         None => None,
     };
-    let gains_path = request.out.clone().unwrap_or_else(|| {
-        PathBuf::from("runs")
-            .join(format!("gwo-{}-{}", criterion.name(), config.seed))
-            .join("gains.toml")
-    });
-    let files = TuningFiles::beside(&gains_path);
 
     let bar = iteration_bar(config.iterations, format!("gwo-{}", criterion.name()));
     let started = Instant::now();
@@ -48,7 +88,15 @@ pub fn run(request: &GwoRequest) -> anyhow::Result<i32> {
     })?;
     let elapsed_s = started.elapsed().as_secs_f64();
     bar.finish_and_clear();
-    write_tuning(&files, &problem, &config, &result, elapsed_s, record)?;
+    write_tuning(
+        &files,
+        request.overwrite,
+        &problem,
+        &config,
+        &result,
+        elapsed_s,
+        record,
+    )?;
 
     let e = &result.evaluation;
     println!(

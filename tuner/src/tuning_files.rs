@@ -29,6 +29,19 @@ impl TuningFiles {
             summary: sibling("gwo.json"),
         }
     }
+
+    /// The first of the four files that exists already.
+    pub fn existing(&self) -> Option<&Path> {
+        [
+            &self.gains,
+            &self.convergence_csv,
+            &self.convergence_png,
+            &self.summary,
+        ]
+        .into_iter()
+        .map(PathBuf::as_path)
+        .find(|p| p.exists())
+    }
 }
 
 /// `source` of a tuned gain file.
@@ -43,20 +56,44 @@ pub fn write_gain_file(
     source: String,
     robust: Option<toml::Table>,
 ) -> anyhow::Result<()> {
-    let file = GainFile {
+    let text = gain_file(gains, source, robust).to_toml();
+    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+}
+
+fn gain_file(gains: GainSet, source: String, robust: Option<toml::Table>) -> GainFile {
+    GainFile {
         k1: gains.k1,
         k2: gains.k2,
         t1: gains.t1,
         t2: gains.t2,
         source: Some(source),
         robust,
-    };
-    std::fs::write(path, file.to_toml()).with_context(|| format!("cannot write {}", path.display()))
+    }
 }
 
-/// Writes the gain file, the convergence CSV and PNG, and a JSON summary.
+/// [`write_gain_file`] to a path that must not exist yet: a file another run wrote there while
+/// this one tuned is kept.
+fn write_new_gain_file(
+    path: &Path,
+    gains: GainSet,
+    source: String,
+    robust: Option<toml::Table>,
+) -> anyhow::Result<()> {
+    use std::io::Write;
+    let text = gain_file(gains, source, robust).to_toml();
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(path)
+        .and_then(|mut f| f.write_all(text.as_bytes()))
+        .with_context(|| format!("cannot write {} (not overwritten)", path.display()))
+}
+
+/// Writes the gain file, the convergence CSV and PNG, and a JSON summary; the gain file only
+/// where none is, unless `overwrite`.
 pub fn write_tuning(
     files: &TuningFiles,
+    overwrite: bool,
     problem: &TuningProblem,
     config: &GwoConfig,
     result: &TuningResult,
@@ -76,7 +113,11 @@ pub fn write_tuning(
             r.risk.name()
         ),
     };
-    write_gain_file(&files.gains, result.gains, source, robust)?;
+    if overwrite {
+        write_gain_file(&files.gains, result.gains, source, robust)?;
+    } else {
+        write_new_gain_file(&files.gains, result.gains, source, robust)?;
+    }
     let mut csv = String::from("iteration,best_fitness\n");
     for (i, f) in result.convergence.iter().enumerate() {
         csv.push_str(&format!("{},{f}\n", i + 1));
@@ -154,5 +195,23 @@ mod tests {
             Path::new("runs/x/tuned-convergence.png")
         );
         assert_eq!(files.summary, Path::new("runs/x/tuned-gwo.json"));
+    }
+
+    #[test]
+    fn the_first_existing_file_is_named_and_a_new_gain_file_never_replaces_one() {
+        let dir = tempfile::tempdir().unwrap();
+        let files = TuningFiles::beside(&dir.path().join("g.toml"));
+        assert_eq!(files.existing(), None);
+        std::fs::write(&files.summary, "{}").unwrap();
+        assert_eq!(files.existing(), Some(files.summary.as_path()));
+        std::fs::write(&files.gains, "kept").unwrap();
+        assert_eq!(files.existing(), Some(files.gains.as_path()));
+        let err = write_new_gain_file(&files.gains, GainSet::PAPER_DEFAULT, "x".into(), None)
+            .unwrap_err();
+        assert!(
+            err.to_string().ends_with("g.toml (not overwritten)"),
+            "{err}"
+        );
+        assert_eq!(std::fs::read_to_string(&files.gains).unwrap(), "kept");
     }
 }

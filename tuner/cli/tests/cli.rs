@@ -121,6 +121,63 @@ fn gwo_improves_on_its_first_iteration_and_writes_a_gain_file_that_sim_reproduce
     assert!(same_number(iae, best), "{iae} vs {best}");
 }
 
+/// A gain file, robust or not, is never silently replaced: a second run to the same file, by
+/// default or by `--out`, is refused before it tunes, and `--force` replaces it.
+#[test]
+fn gwo_refuses_to_overwrite_a_gain_file_unless_forced() {
+    let dir = tempdir();
+    let d = dir.path();
+    let small = [
+        "--criterion",
+        "iae",
+        "--wolves",
+        "3",
+        "--iterations",
+        "1",
+        "--duration",
+        "0.5",
+    ];
+    let gwo = |extra: &[&str]| {
+        let args: Vec<&str> = ["gwo"].iter().chain(&small).chain(extra).copied().collect();
+        tuner(d, &args)
+    };
+    let robust = ["--robust", "2", "--uncertainty", "10"];
+    ok(&gwo(&robust));
+    let default = d.join("runs/gwo-iae-1/gains.toml");
+    let first = std::fs::read_to_string(&default).unwrap();
+    assert!(
+        first.contains("source = \"gwo-iae-robust2-mean\""),
+        "{first}"
+    );
+
+    let out = gwo(&[]);
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(
+        String::from_utf8_lossy(&out.stderr),
+        "tuner: error: runs/gwo-iae-1/gains.toml: exists already (source = \"gwo-iae-robust2-mean\"); \
+         tuner gwo does not overwrite it: give --out FILE to write elsewhere, or --force to \
+         replace it and the files beside it\n"
+    );
+    assert_eq!(std::fs::read_to_string(&default).unwrap(), first);
+
+    // Any one of the four files is kept, the gain file given by --out as well.
+    std::fs::create_dir(d.join("mine")).unwrap();
+    std::fs::write(d.join("mine/g-gwo.json"), "{}").unwrap();
+    let out = gwo(&["--out", "mine/g.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .starts_with("tuner: error: mine/g-gwo.json: exists already;"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!d.join("mine/g.toml").exists());
+
+    ok(&gwo(&["--force"]));
+    let replaced = std::fs::read_to_string(&default).unwrap();
+    assert!(replaced.contains("source = \"gwo-iae\""), "{replaced}");
+}
+
 #[test]
 fn gwo_gains_depend_on_the_seed_not_on_the_thread_count() {
     let dir = tempdir();

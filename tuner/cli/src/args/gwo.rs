@@ -32,6 +32,10 @@ pub struct GwoArgs {
     /// curve (CSV and PNG) and a JSON summary go beside it.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Replace the gain file and the files beside it if they exist (without it, an existing
+    /// one is kept and the run refused, exit 2).
+    #[arg(long)]
+    pub force: bool,
     #[command(flatten)]
     pub robust: RobustArgs,
 }
@@ -53,6 +57,7 @@ impl GwoArgs {
             config,
             robust,
             out: self.out.clone(),
+            overwrite: self.force,
         })
     }
 }
