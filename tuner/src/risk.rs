@@ -59,6 +59,16 @@ impl Risk {
             Risk::Worst => values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
         }
     }
+
+    /// The first draw whose value the risk of `values` is (p90 and worst take one draw's
+    /// value); `None` for the mean, or without values.
+    pub fn attained_by(&self, values: &[f64]) -> Option<usize> {
+        if *self == Risk::Mean {
+            return None;
+        }
+        let risk = self.of(values);
+        values.iter().position(|v| v.total_cmp(&risk).is_eq())
+    }
 }
 
 #[cfg(test)]
@@ -83,6 +93,17 @@ mod tests {
         assert_eq!(Risk::Worst.of(&v), 10.0);
         let w: Vec<f64> = (1..=20).map(f64::from).collect();
         assert_eq!(Risk::P90.of(&w), 18.0);
+    }
+
+    #[test]
+    fn p90_and_worst_name_the_draw_they_take() {
+        let v = [3.0, 10.0, 2.0, 10.0, 1.0];
+        assert_eq!(Risk::P90.attained_by(&v), Some(1));
+        assert_eq!(Risk::Worst.attained_by(&v), Some(1));
+        let w: Vec<f64> = (1..=20).rev().map(f64::from).collect();
+        assert_eq!(Risk::P90.attained_by(&w), Some(2), "18 is draw 2");
+        assert_eq!(Risk::Mean.attained_by(&v), None);
+        assert_eq!(Risk::Worst.attained_by(&[]), None);
     }
 
     #[test]

@@ -185,6 +185,30 @@ impl TuningProblem {
         gains: GainSet,
         cutoff: f64,
     ) -> (Evaluation, bool) {
+        let (evaluations, stopped_any) = self.robust_runs(robust, gains, cutoff);
+        Self::aggregate(robust, &evaluations, stopped_any, cutoff)
+    }
+
+    /// The full score of one gain set and, for a robust problem, the score on each draw that
+    /// it is the risk of (in draw order; empty on the exact model).
+    pub fn evaluate_with_draws(&self, gains: GainSet) -> (Evaluation, Vec<Evaluation>) {
+        match &self.robust {
+            None => (self.evaluate(gains), Vec::new()),
+            Some(robust) => {
+                let (draws, stopped_any) = self.robust_runs(robust, gains, f64::INFINITY);
+                let (evaluation, _) = Self::aggregate(robust, &draws, stopped_any, f64::INFINITY);
+                (evaluation, draws)
+            }
+        }
+    }
+
+    /// Each draw's score for [`TuningProblem::evaluate_robust`], and whether any stopped early.
+    fn robust_runs(
+        &self,
+        robust: &RobustCriterion,
+        gains: GainSet,
+        cutoff: f64,
+    ) -> (Vec<Evaluation>, bool) {
         let n = robust.draws.len();
         let setups: Vec<SimulationSetup> = robust
             .draws
@@ -212,8 +236,7 @@ impl TuningProblem {
         });
         let scored: Vec<(Evaluation, bool)> = runs.into_iter().map(|r| self.score(r)).collect();
         let stopped_any = scored.iter().any(|(_, stopped)| *stopped);
-        let evaluations: Vec<Evaluation> = scored.into_iter().map(|(e, _)| e).collect();
-        Self::aggregate(robust, &evaluations, stopped_any, cutoff)
+        (scored.into_iter().map(|(e, _)| e).collect(), stopped_any)
     }
 
     /// The risk of the per-draw evaluations as the optimiser's value: exact below `cutoff`, a
@@ -445,8 +468,12 @@ pub enum TuningError {
 #[derive(Debug, Clone, PartialEq)]
 pub struct TuningResult {
     pub gains: GainSet,
-    /// The alpha wolf's score, decomposed (its fitness is the optimiser's best fitness).
+    /// The alpha wolf's score, decomposed (its fitness is the optimiser's best fitness); for a
+    /// robust problem its criterion and effort are the means over the draws.
     pub evaluation: Evaluation,
+    /// For a robust problem, the alpha wolf's score on each draw (in draw order), of which
+    /// the fitness is the risk; empty on the exact model.
+    pub draws: Vec<Evaluation>,
     /// Best fitness after each iteration.
     pub convergence: Vec<f64>,
     pub evaluations: usize,
@@ -468,9 +495,11 @@ pub fn tune(
     let objective = TuningObjective::new(problem);
     let result = optimiser.optimise_with_progress(&objective, progress)?;
     let gains = TuningObjective::gains(&result.best_position);
+    let (evaluation, draws) = problem.evaluate_with_draws(gains);
     Ok(TuningResult {
         gains,
-        evaluation: problem.evaluate(gains),
+        evaluation,
+        draws,
         convergence: result.convergence,
         evaluations: result.evaluations,
         stopped_early: objective.stopped_early.into_inner(),
@@ -703,6 +732,21 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_robust_score_is_the_risk_of_its_draws_scores() {
+        for risk in [Risk::Mean, Risk::P90, Risk::Worst] {
+            let p = robust(risk);
+            let gains = GainSet::new(300.0, 300.0, 0.01, 0.01);
+            let (evaluation, draws) = p.evaluate_with_draws(gains);
+            assert_eq!(evaluation, p.evaluate(gains), "{risk:?}");
+            let fitness: Vec<f64> = draws.iter().map(|d| d.fitness).collect();
+            assert_eq!(fitness.len(), 6);
+            assert_eq!(risk.of(&fitness).to_bits(), evaluation.fitness.to_bits());
+        }
+        let (_, none) = slalom(Criterion::Iae).evaluate_with_draws(GainSet::PAPER_DEFAULT);
+        assert!(none.is_empty());
     }
 
     #[test]

@@ -146,6 +146,7 @@ pub fn write_tuning(
         &y_label,
     )
     .with_context(|| format!("cannot write {}", files.convergence_png.display()))?;
+    let draw_fitness: Vec<f64> = result.draws.iter().map(|d| d.fitness).collect();
     let summary = serde_json::json!({
         "criterion": problem.criterion,
         "scenario": problem.scenario.name,
@@ -160,6 +161,7 @@ pub fn write_tuning(
         "robust": problem.robust.as_ref().map(|r| serde_json::json!({
             "draws": r.draws.len(),
             "risk": r.risk.name(),
+            "draw": r.risk.attained_by(&draw_fitness),
         })),
         "fitness": result.evaluation.fitness,
         "criterion_value": result.evaluation.criterion,

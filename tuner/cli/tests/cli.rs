@@ -178,6 +178,64 @@ fn gwo_refuses_to_overwrite_a_gain_file_unless_forced() {
     assert!(replaced.contains("source = \"gwo-iae\""), "{replaced}");
 }
 
+/// The summary's fitness is what it says it is made of: over draws with `--risk p90`, the terms
+/// of the one draw it takes, whose sum it is.
+#[test]
+fn gwo_robust_p90_prints_the_draw_its_fitness_is_made_of() {
+    let dir = tempdir();
+    let d = dir.path();
+    let stdout = ok(&tuner(
+        d,
+        &[
+            "gwo",
+            "--criterion",
+            "iae",
+            "--wolves",
+            "4",
+            "--iterations",
+            "2",
+            "--duration",
+            "1",
+            "--robust",
+            "5",
+            "--uncertainty",
+            "20",
+            "--risk",
+            "p90",
+            "--out",
+            "p90.toml",
+        ],
+    ));
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("fitness "))
+        .unwrap_or_else(|| panic!("no fitness line in {stdout}"));
+    // fitness F = p90 of 5 draws' fitness = draw I: Σ IAE C + 0 × effort E N·m/s
+    let words: Vec<&str> = line.split_whitespace().collect();
+    assert_eq!(
+        words[2..9],
+        ["=", "p90", "of", "5", "draws'", "fitness", "="],
+        "{line}"
+    );
+    assert_eq!(
+        (words[9], words[11], words[12]),
+        ("draw", "Σ", "IAE"),
+        "{line}"
+    );
+    assert_eq!(words[14..17], ["+", "0", "×"], "{line}");
+    assert_eq!(
+        words[1], words[13],
+        "W = 0: the fitness is the draw's Σ IAE"
+    );
+    let draw: usize = words[10].trim_end_matches(':').parse().unwrap();
+    let summary = json_file(&d.join("p90-gwo.json"));
+    assert_eq!(summary["robust"]["draw"], draw);
+    assert_eq!(
+        format!("{:.6e}", summary["fitness"].as_f64().unwrap()),
+        words[1]
+    );
+}
+
 #[test]
 fn gwo_gains_depend_on_the_seed_not_on_the_thread_count() {
     let dir = tempdir();
