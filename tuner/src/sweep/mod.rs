@@ -18,7 +18,7 @@ use crate::simulation::SimulationSetup;
 use crate::tuning::{tune, TuningProblem};
 use crate::uncertainty::{Draw, UncertaintySpec};
 use anyhow::Context;
-use contract::inputs::COMMAND_LINE;
+use contract::inputs::{COMMAND_LINE, DEFAULT_GAIN_SOURCE};
 use contract::{ConfigError, GainSet, Scenario, Status};
 use controller::fuzzy::It2FuzzyScheduler;
 use controller::schedule::GainSchedule;
@@ -60,7 +60,8 @@ pub struct SweepRequest {
     pub plots: bool,
 }
 
-/// The gain sources a sweep runs, in the order they are listed; none at all is the paper's set.
+/// The gain sources a sweep runs, in the order they are listed; none at all is the default set
+/// (Tab. 3's GWO/ITSE row, labelled [`DEFAULT_GAIN_SOURCE`]).
 #[derive(Debug, Clone, Default)]
 pub struct SweepSources {
     /// The columns of `tuner compare` first: Tab. 3's manual sets, the four GWO sets tuned here
@@ -302,7 +303,8 @@ fn sources(request: &SweepRequest) -> anyhow::Result<Vec<Contender>> {
         });
     }
     if out.is_empty() {
-        out.push(fixed("manual".into(), GainSet::PAPER_DEFAULT));
+        // Named as every report names it: it is Tab. 3's GWO/ITSE set, not a manual one.
+        out.push(fixed(DEFAULT_GAIN_SOURCE.into(), GainSet::PAPER_DEFAULT));
     }
     for c in &out {
         if let Some(g) = c.gains {
@@ -747,6 +749,32 @@ mod tests {
         for i in 0..100 {
             assert_eq!(shards.iter().filter(|s| s.contains(i)).count(), 1);
         }
+    }
+
+    #[test]
+    fn without_a_source_the_sweep_runs_the_default_set_by_its_name() {
+        let request = SweepRequest {
+            nominal: Scenario::resolve("slalom").unwrap(),
+            runs: 1,
+            seed: 1,
+            uncertainty: UncertaintySpec::default(),
+            law: LawKind::Sc,
+            sources: SweepSources::default(),
+            criterion: Measure::Iae,
+            threads: 1,
+            shard: None,
+            out: None,
+            plots: false,
+        };
+        let sources = sources(&request).unwrap();
+        let labels: Vec<&str> = sources.iter().map(|c| c.label.as_str()).collect();
+        assert_eq!(labels, ["default (paper Tab. 3, GWO/TISE)"]);
+        assert_eq!(sources[0].gains, Some(GainSet::PAPER_DEFAULT));
+        assert_eq!(
+            slug(&sources[0].label),
+            "default-paper-tab-3-gwo-tise",
+            "its worst draw's file"
+        );
     }
 
     #[test]
