@@ -50,7 +50,7 @@ fn the_docs_name_only_files_and_items_that_exist() {
 
 /// The docs this test reads, relative to the workspace root: the three top-level ones (which
 /// must exist) and every docs/*.md.
-fn docs(root: &Path) -> Vec<PathBuf> {
+pub(crate) fn docs(root: &Path) -> Vec<PathBuf> {
     let mut docs: Vec<PathBuf> = ["README.md", "ARCHITECTURE.md", "BENCHMARKS.md"]
         .iter()
         .map(PathBuf::from)
@@ -160,7 +160,7 @@ fn top_level_folders(root: &Path) -> Vec<String> {
 
 /// `text` with the lines of its fenced code blocks (``` or ~~~) blanked, so that line numbers
 /// stay those of the file.
-fn without_fenced_blocks(text: &str) -> String {
+pub(crate) fn without_fenced_blocks(text: &str) -> String {
     let mut fence: Option<&str> = None;
     let mut out = String::with_capacity(text.len());
     for line in text.lines() {
@@ -180,7 +180,7 @@ fn without_fenced_blocks(text: &str) -> String {
 /// The inline code spans of `text` with the line each starts on, and `text` with them blanked
 /// (newlines kept). A span opens with a run of backticks and closes with a run of as many; one
 /// that never closes is literal text.
-fn code_spans(text: &str) -> (Vec<(usize, String)>, String) {
+pub(crate) fn code_spans(text: &str) -> (Vec<(usize, String)>, String) {
     let chars: Vec<char> = text.chars().collect();
     let run_at = |i: usize| chars[i..].iter().take_while(|&&c| c == '`').count();
     let mut spans = Vec::new();

@@ -7,6 +7,7 @@
 mod common;
 
 mod crashes;
+mod doc_facts;
 mod docs;
 mod hostile;
 mod live;

@@ -41,7 +41,7 @@ pub struct CompareRequest {
     pub robust: Option<RobustTuning>,
     /// Draws of the held-out sweep.
     pub held_out: u64,
-    /// Output folder (default: runs/compare-<scenario>-<time>).
+    /// Output folder (default: runs/compare-<scenario>-<time>-<pid>).
     pub out: Option<PathBuf>,
     /// Whether the overlay plots (and the held-out box plots) are written.
     pub plots: bool,

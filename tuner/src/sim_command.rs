@@ -13,7 +13,7 @@ pub struct SimRequest {
     /// The run, with the initial gains the schedule starts from.
     pub run: ResolvedRun,
     pub schedule: GainSchedule,
-    /// The run folder (default: runs/sim-<scenario>-<time>).
+    /// The run folder (default: runs/sim-<scenario>-<time>-<pid>).
     pub out: Option<PathBuf>,
     /// Whether trace.csv and the plots are written.
     pub output: OutputOptions,

@@ -30,7 +30,7 @@ pub struct StackPlan {
     /// realtime: simulated time follows the wall clock; lockstep: deterministic, equal to
     /// `tuner sim`.
     pub mode: Mode,
-    /// The run folder; `None`: `runs/run-<scenario>-<time>`.
+    /// The run folder; `None`: `runs/run-<scenario>-<time>-<pid>`.
     pub out: Option<PathBuf>,
     /// SCHED_FIFO, CPU affinity and mlockall for every process.
     pub rt: bool,

@@ -10,7 +10,7 @@ pub struct SoakPlan {
     /// Wall time to soak for (minutes); the run in progress is finished, and there is always at
     /// least one run.
     pub minutes: f64,
-    /// The soak folder (`None`: `runs/soak-<time>`); each run goes to `<out>/run-NNN`.
+    /// The soak folder (`None`: `runs/soak-<time>-<pid>`); each run goes to `<out>/run-NNN`.
     pub out: Option<PathBuf>,
     /// A built-in scenario or a TOML file, for every run (known to load).
     pub scenario: String,

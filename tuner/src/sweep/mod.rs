@@ -54,7 +54,7 @@ pub struct SweepRequest {
     pub threads: usize,
     /// The slice of the draws to run; `None` for all of them.
     pub shard: Option<Shard>,
-    /// Output folder (default: runs/sweep-<scenario>-<time>).
+    /// Output folder (default: runs/sweep-<scenario>-<time>-<pid>).
     pub out: Option<PathBuf>,
     /// Whether the box plots are written.
     pub plots: bool,
@@ -78,7 +78,7 @@ pub struct SweepSources {
 pub struct MergeRequest {
     /// The shards' output folders or their sweep.json files, all N of them (at least one).
     pub shards: Vec<PathBuf>,
-    /// Output folder (default: runs/sweep-<scenario>-<time>).
+    /// Output folder (default: runs/sweep-<scenario>-<time>-<pid>).
     pub out: Option<PathBuf>,
     /// Whether the box plots are written.
     pub plots: bool,

@@ -25,19 +25,23 @@ pub struct RunFiles {
 pub fn run_directory(out: Option<&Path>, label: &str) -> anyhow::Result<PathBuf> {
     let dir = match out {
         Some(dir) => dir.to_path_buf(),
-        None => {
-            let now = time::OffsetDateTime::now_utc();
-            let stamp = now
-                .format(time::macros::format_description!(
-                    "[year][month][day]-[hour][minute][second]"
-                ))
-                .unwrap_or_else(|_| now.unix_timestamp().to_string());
-            PathBuf::from("runs").join(format!("{label}-{stamp}-{}", std::process::id()))
-        }
+        None => PathBuf::from("runs").join(default_name(label)),
     };
     std::fs::create_dir_all(&dir)
         .with_context(|| format!("cannot create output folder {}", dir.display()))?;
     Ok(dir)
+}
+
+/// `<label>-<time>-<pid>` (the docs' form): the UTC start to the second, and the process id so
+/// that two runs started in the same second do not share a folder.
+fn default_name(label: &str) -> String {
+    let now = time::OffsetDateTime::now_utc();
+    let stamp = now
+        .format(time::macros::format_description!(
+            "[year][month][day]-[hour][minute][second]"
+        ))
+        .unwrap_or_else(|_| now.unix_timestamp().to_string());
+    format!("{label}-{stamp}-{}", std::process::id())
 }
 
 /// Writes the report, then the trace, then the plots: the report is the part nobody may lose.
@@ -70,4 +74,25 @@ pub fn write_run(
             .with_context(|| format!("cannot write plots into {}", dir.display()))?;
     }
     Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_default_folder_is_named_label_time_pid() {
+        let name = default_name("run-slalom");
+        let pid = format!("-{}", std::process::id());
+        let stamp = name
+            .strip_prefix("run-slalom-")
+            .and_then(|rest| rest.strip_suffix(&pid))
+            .unwrap_or_else(|| panic!("{name}"));
+        let (day, time) = stamp.split_once('-').unwrap_or_else(|| panic!("{name}"));
+        assert_eq!((day.len(), time.len()), (8, 6), "{name}");
+        assert!(
+            (day.to_owned() + time).chars().all(|c| c.is_ascii_digit()),
+            "{name}"
+        );
+    }
 }

@@ -23,7 +23,7 @@ pub struct SupervisorRunArgs {
     /// realtime: simulated time follows the wall clock; lockstep: deterministic, equal to `tuner sim`.
     #[arg(long, default_value = "realtime", value_name = "realtime|lockstep")]
     pub mode: Mode,
-    /// Output folder (default: runs/run-<scenario>-<time>).
+    /// Output folder (default: runs/run-<scenario>-<time>-<pid>).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Ask for SCHED_FIFO, CPU affinity and mlockall for every process, and report what was granted.

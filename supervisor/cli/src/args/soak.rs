@@ -16,7 +16,7 @@ pub struct SoakArgs {
     /// always at least one run.
     #[arg(long, allow_negative_numbers = true)]
     pub minutes: f64,
-    /// The soak folder (default: runs/soak-<time>); each run goes to <out>/run-NNN.
+    /// The soak folder (default: runs/soak-<time>-<pid>); each run goes to <out>/run-NNN.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// A built-in scenario or a TOML file, for every run.

@@ -23,7 +23,7 @@ pub struct CompareArgs {
     /// Fuzzy configuration (TOML) of the fuzzy column; the defaults of docs/DESIGN.md §4 without it.
     #[arg(long, value_name = "FILE")]
     pub fuzzy_config: Option<PathBuf>,
-    /// Output folder (default: runs/compare-<scenario>-<time>).
+    /// Output folder (default: runs/compare-<scenario>-<time>-<pid>).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Do not write the overlay plots.

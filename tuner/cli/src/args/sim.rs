@@ -15,7 +15,7 @@ pub struct SimArgs {
     pub run: RunArgs,
     #[command(flatten)]
     pub scheduler: SchedulerArgs,
-    /// Output folder (default: runs/sim-<scenario>-<time>).
+    /// Output folder (default: runs/sim-<scenario>-<time>-<pid>).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Do not write PNG plots.

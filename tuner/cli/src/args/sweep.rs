@@ -32,7 +32,7 @@ pub struct MergeArgs {
     /// The shards' output folders (or their sweep.json files), all N of them.
     #[arg(required = true, num_args = 1..)]
     pub shards: Vec<PathBuf>,
-    /// Output folder (default: runs/sweep-<scenario>-<time>).
+    /// Output folder (default: runs/sweep-<scenario>-<time>-<pid>).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Do not write the box plots.
@@ -103,7 +103,7 @@ pub struct SweepArgs {
     /// Run one slice K of N (1 ≤ K ≤ N) of the draws; `tuner sweep merge` joins the slices.
     #[arg(long, value_name = "K/N", allow_hyphen_values = true)]
     pub shard: Option<String>,
-    /// Output folder (default: runs/sweep-<scenario>-<time>).
+    /// Output folder (default: runs/sweep-<scenario>-<time>-<pid>).
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Do not write the box plots.
