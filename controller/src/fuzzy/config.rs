@@ -19,9 +19,10 @@ pub struct GaussianSetConfig {
 }
 
 /// One input: the scale that normalises it (error / scale), whether to clamp the normalised
-/// value to [min centre, max centre], and its sets N, Z, P.
+/// value to [min centre, max centre], and its sets N, Z, P. Read from TOML with every key
+/// optional ([`PartialInput`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(from = "PartialInput")]
 pub struct InputVariableConfig {
     pub scale: f64,
     /// Off by default: the Gaussians are defined everywhere. Far from every centre, though, the
@@ -78,6 +79,51 @@ pub struct FuzzyInputsConfig {
     pub e_psi_dot: InputVariableConfig,
 }
 
+/// What a file gives of an input: each key optional, a set's `centre` and `sigma` too; the rest
+/// keeps [`InputVariableConfig::default`].
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct PartialInput {
+    scale: Option<f64>,
+    clamp: Option<bool>,
+    #[serde(rename = "N")]
+    n: Option<PartialGaussianSet>,
+    #[serde(rename = "Z")]
+    z: Option<PartialGaussianSet>,
+    #[serde(rename = "P")]
+    p: Option<PartialGaussianSet>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PartialGaussianSet {
+    centre: Option<f64>,
+    sigma: Option<[f64; 2]>,
+}
+
+impl PartialGaussianSet {
+    fn over(set: Option<Self>, default: GaussianSetConfig) -> GaussianSetConfig {
+        let Some(set) = set else { return default };
+        GaussianSetConfig {
+            centre: set.centre.unwrap_or(default.centre),
+            sigma: set.sigma.unwrap_or(default.sigma),
+        }
+    }
+}
+
+impl From<PartialInput> for InputVariableConfig {
+    fn from(given: PartialInput) -> Self {
+        let default = Self::default();
+        Self {
+            scale: given.scale.unwrap_or(default.scale),
+            clamp: given.clamp.unwrap_or(default.clamp),
+            n: PartialGaussianSet::over(given.n, default.n),
+            z: PartialGaussianSet::over(given.z, default.z),
+            p: PartialGaussianSet::over(given.p, default.p),
+        }
+    }
+}
+
 /// One output's sets S, M, B, each an interval centroid `[c_l, c_r]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -112,9 +158,10 @@ impl OutputSetsConfig {
     }
 }
 
-/// The four outputs' sets.
+/// The four outputs' sets. Read from TOML with every key optional ([`PartialOutputs`]): an
+/// output's sets left out keep its own defaults (k's or T's).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(from = "PartialOutputs")]
 pub struct FuzzyOutputsConfig {
     pub k1: OutputSetsConfig,
     pub k2: OutputSetsConfig,
@@ -129,6 +176,50 @@ impl Default for FuzzyOutputsConfig {
             k2: OutputSetsConfig::K_DEFAULT,
             t1: OutputSetsConfig::T_DEFAULT,
             t2: OutputSetsConfig::T_DEFAULT,
+        }
+    }
+}
+
+/// What a file gives of the outputs: each output, and each of its sets, optional.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct PartialOutputs {
+    k1: Option<PartialOutputSets>,
+    k2: Option<PartialOutputSets>,
+    t1: Option<PartialOutputSets>,
+    t2: Option<PartialOutputSets>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PartialOutputSets {
+    #[serde(rename = "S")]
+    s: Option<[f64; 2]>,
+    #[serde(rename = "M")]
+    m: Option<[f64; 2]>,
+    #[serde(rename = "B")]
+    b: Option<[f64; 2]>,
+}
+
+impl PartialOutputSets {
+    fn over(sets: Option<Self>, default: OutputSetsConfig) -> OutputSetsConfig {
+        let Some(sets) = sets else { return default };
+        OutputSetsConfig {
+            s: sets.s.unwrap_or(default.s),
+            m: sets.m.unwrap_or(default.m),
+            b: sets.b.unwrap_or(default.b),
+        }
+    }
+}
+
+impl From<PartialOutputs> for FuzzyOutputsConfig {
+    fn from(given: PartialOutputs) -> Self {
+        let default = Self::default();
+        Self {
+            k1: PartialOutputSets::over(given.k1, default.k1),
+            k2: PartialOutputSets::over(given.k2, default.k2),
+            t1: PartialOutputSets::over(given.t1, default.t1),
+            t2: PartialOutputSets::over(given.t2, default.t2),
         }
     }
 }
@@ -154,7 +245,8 @@ impl FuzzyOutputsConfig {
 /// B = [0.018, 0.020]
 /// ```
 ///
-/// A set given at all must be given whole (`centre` and `sigma`; `S`, `M` and `B`).
+/// Down to a set's `centre` and `sigma` and an output's `S`, `M` and `B`, what a file leaves out
+/// keeps its default: `[outputs.t1]` with only `S` keeps T's M and B.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FuzzyConfig {
@@ -292,6 +384,52 @@ mod tests {
         }
     }
 
+    /// docs/TUNING.md: every key optional, down to one set of one output or one half of a set.
+    #[test]
+    fn a_key_left_out_keeps_its_default() {
+        let default = FuzzyConfig::default();
+        let config = FuzzyConfig::from_toml_str("[outputs.t1]\nS = [0.001, 0.002]\n").unwrap();
+        assert_eq!(
+            config.outputs.t1,
+            OutputSetsConfig {
+                s: [0.001, 0.002],
+                ..OutputSetsConfig::T_DEFAULT
+            }
+        );
+        assert_eq!(
+            FuzzyConfig {
+                outputs: FuzzyOutputsConfig {
+                    t1: default.outputs.t1,
+                    ..config.outputs
+                },
+                ..config
+            },
+            default
+        );
+        let config = FuzzyConfig::from_toml_str("[outputs.k2]\nB = [470, 490]\n").unwrap();
+        assert_eq!(
+            config.outputs.k2.s,
+            OutputSetsConfig::K_DEFAULT.s,
+            "k's own defaults"
+        );
+        assert_eq!(config.outputs.k2.b, [470.0, 490.0]);
+
+        let config = FuzzyConfig::from_toml_str(
+            "[inputs.e_v]\nN = { centre = -1.5 }\nZ = { sigma = [0.3, 0.5] }\n",
+        )
+        .unwrap();
+        let e_v = config.inputs.e_v;
+        assert_eq!((e_v.n.centre, e_v.n.sigma), (-1.5, [0.4, 0.6]));
+        assert_eq!((e_v.z.centre, e_v.z.sigma), (0.0, [0.3, 0.5]));
+        assert_eq!(e_v.p, default.inputs.e_v.p);
+        assert_eq!(e_v.scale, 1.0);
+        assert_eq!(config.inputs.e_psi_dot, default.inputs.e_psi_dot);
+        assert_eq!(
+            FuzzyConfig::from_toml_str("[inputs.e_psi_dot]\nP = {}\n[outputs.k1]\n").unwrap(),
+            default
+        );
+    }
+
     fn invalid_field(text: &str) -> String {
         let err = FuzzyConfig::from_toml_str(text).unwrap_err();
         let field = err.field().unwrap_or_else(|| panic!("{err}")).to_string();
@@ -362,8 +500,12 @@ mod tests {
         assert!(err.to_string().contains("scael"), "{err}");
         let err = FuzzyConfig::from_toml_str("type_reduction = \"ekm\"").unwrap_err();
         assert!(err.to_string().contains("ekm"), "{err}");
-        let err = FuzzyConfig::from_toml_str("[outputs.k1]\nS = [1, 2]").unwrap_err();
-        assert!(err.to_string().contains("missing field `M`"), "{err}");
+        let err =
+            FuzzyConfig::from_toml_str("[outputs.k1]\nS = [300, 320]\nL = [1, 2]").unwrap_err();
+        assert!(err.to_string().contains("unknown field `L`"), "{err}");
+        let err =
+            FuzzyConfig::from_toml_str("[inputs.e_v]\nN = { centre = -1, width = 1 }").unwrap_err();
+        assert!(err.to_string().contains("unknown field `width`"), "{err}");
 
         // The scheduler validates too, for configs built in code.
         let mut config = FuzzyConfig::default();

@@ -320,6 +320,35 @@ fn fuzzy_eval_prints_firing_consequents_and_each_output() {
     assert!((zero["k2"]["y"].as_f64().unwrap() - 400.0).abs() < 1e-9);
 }
 
+/// A fuzzy configuration with one key of one output keeps every other default (TUNING.md).
+#[test]
+fn fuzzy_eval_takes_a_configuration_of_one_key() {
+    let dir = tempdir();
+    let d = dir.path();
+    std::fs::write(d.join("one.toml"), "[outputs.t1]\nS = [0.001, 0.002]\n").unwrap();
+    let stdout = ok(&tuner(
+        d,
+        &[
+            "fuzzy-eval",
+            "--e-v",
+            "0",
+            "--e-psi-dot",
+            "0",
+            "--config",
+            "one.toml",
+        ],
+    ));
+    let doc: Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(
+        doc["consequents"]["t1"],
+        serde_json::json!([[0.001, 0.002], [0.0095, 0.0105], [0.018, 0.02]])
+    );
+    assert_eq!(
+        doc["consequents"]["t2"],
+        serde_json::json!([[0.002, 0.003], [0.0095, 0.0105], [0.018, 0.02]])
+    );
+}
+
 #[test]
 fn sim_fuzzy_reports_the_fuzzy_scheduler_and_traces_the_scheduled_gains() {
     let dir = tempdir();
