@@ -122,10 +122,12 @@ pub fn parse_toml<T: DeserializeOwned>(file: &str, text: &str) -> Result<T, Conf
     serde_path_to_error::deserialize(deserializer).map_err(|err| {
         let reason = first_line(err.inner().message());
         let field = exact_field(err.path(), &reason, text);
-        let location = err
-            .inner()
-            .span()
-            .map(|span| format!(" (at line {})", line_of(text, span.start)))
+        // Inside a buffered table serde's span is the enclosing value's (the whole `fault`
+        // array for `fault[2].std`); the field's own line, where it is written as a key, is right.
+        let line = line_of_field(text, &field)
+            .or_else(|| err.inner().span().map(|span| line_of(text, span.start)));
+        let location = line
+            .map(|line| format!(" (at line {line})"))
             .unwrap_or_default();
         ConfigError::new(file, field, format!("{reason}{location}"))
     })
@@ -147,57 +149,113 @@ pub fn load_toml<T: DeserializeOwned>(path: &Path) -> Result<T, ConfigError> {
 /// path stops at the table (`fault[0]`) while the message is about one of its keys. This
 /// completes the path: with the key the message names (`unknown field `x``, `missing field
 /// `x``), or with the one value in that table the message describes (`invalid type: string
-/// "soon"`), when exactly one matches.
+/// "soon"`, or `invalid length 1` of an array), when exactly one matches.
 fn exact_field(path: &serde_path_to_error::Path, reason: &str, text: &str) -> String {
     let field = path.to_string();
     let field = if field == "." { String::new() } else { field };
+    if let Some(key) = key_named(path, reason) {
+        return join_field(&field, &format!(".{key}"));
+    }
+    let Some(clue) = Clue::of(reason) else {
+        return field;
+    };
+    let Some(node) = node_at(path, text) else {
+        return field;
+    };
+    let mut found = Vec::new();
+    match (&clue, &node) {
+        (Clue::Length(n), toml::Value::Array(a)) if a.len() == *n => return field,
+        (_, toml::Value::Table(_) | toml::Value::Array(_)) => {
+            clue.find_in(&node, String::new(), &mut found)
+        }
+        _ => {}
+    }
+    match found.as_slice() {
+        [only] => join_field(&field, only),
+        _ => field,
+    }
+}
+
+/// The key an `unknown field` or `missing field` message names, unless the path ends there.
+fn key_named<'r>(path: &serde_path_to_error::Path, reason: &'r str) -> Option<&'r str> {
     let last_key = path.iter().next_back().and_then(|segment| match segment {
         serde_path_to_error::Segment::Map { key } => Some(key.as_str()),
         _ => None,
     });
-    for prefix in ["unknown field `", "missing field `"] {
-        if let Some(key) = backquoted_after(reason, prefix) {
-            if last_key == Some(key) {
-                return field;
-            }
-            return join_field(&field, &format!(".{key}"));
-        }
-    }
-    // An unknown variant of a nested enum (`shape = "sine"`) is the string value that names it.
-    let variant = backquoted_after(reason, "unknown variant `")
-        .map(|v| serde::de::Unexpected::Str(v).to_string());
-    let Some(unexpected) = ["invalid type: ", "invalid value: "]
+    ["unknown field `", "missing field `"]
         .iter()
-        .find_map(|prefix| reason.strip_prefix(prefix))
-        .and_then(|rest| rest.split_once(", expected"))
-        .map(|(unexpected, _)| unexpected)
-        .or(variant.as_deref())
-    else {
-        return field;
-    };
-    let Ok(document) = text.parse::<toml::Table>() else {
-        return field;
-    };
-    let mut node = toml::Value::Table(document);
+        .find_map(|prefix| backquoted_after(reason, prefix))
+        .filter(|key| last_key != Some(*key))
+}
+
+/// The value at `path` in the document `text`.
+fn node_at(path: &serde_path_to_error::Path, text: &str) -> Option<toml::Value> {
+    let mut node = toml::Value::Table(text.parse::<toml::Table>().ok()?);
     for segment in path.iter() {
         let next = match (segment, &node) {
             (serde_path_to_error::Segment::Map { key }, toml::Value::Table(t)) => t.get(key),
             (serde_path_to_error::Segment::Seq { index }, toml::Value::Array(a)) => a.get(*index),
             _ => None,
         };
-        match next {
-            Some(value) => node = value.clone(),
-            None => return field,
+        node = next?.clone();
+    }
+    Some(node)
+}
+
+/// What a message says of the value it is about.
+enum Clue {
+    /// serde's description of a scalar (`string "soon"`, `floating point `1.5``).
+    Described(String),
+    /// An array of this many elements where another length was expected.
+    Length(usize),
+}
+
+impl Clue {
+    fn of(reason: &str) -> Option<Self> {
+        if let Some(rest) = reason.strip_prefix("invalid length ") {
+            let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
+            return digits.parse().ok().map(Clue::Length);
+        }
+        // An unknown variant of a nested enum (`shape = "sine"`) is the string value naming it.
+        let variant = backquoted_after(reason, "unknown variant `")
+            .map(|v| serde::de::Unexpected::Str(v).to_string());
+        ["invalid type: ", "invalid value: "]
+            .iter()
+            .find_map(|prefix| reason.strip_prefix(prefix))
+            .and_then(|rest| rest.split_once(", expected"))
+            .map(|(unexpected, _)| unexpected.to_string())
+            .or(variant)
+            .map(Clue::Described)
+    }
+
+    /// The sub-paths of the values under `node` (not `node` itself) that fit the clue.
+    fn find_in(&self, node: &toml::Value, at: String, found: &mut Vec<String>) {
+        match self {
+            Clue::Described(unexpected) => leaves_described_as(node, unexpected, at, found),
+            Clue::Length(n) => arrays_of_length(node, *n, at, found),
         }
     }
-    if !matches!(node, toml::Value::Table(_) | toml::Value::Array(_)) {
-        return field;
-    }
-    let mut found = Vec::new();
-    leaves_described_as(&node, unexpected, String::new(), &mut found);
-    match found.as_slice() {
-        [only] => join_field(&field, only),
-        _ => field,
+}
+
+/// The sub-paths of the arrays of `n` elements under `node`.
+fn arrays_of_length(node: &toml::Value, n: usize, at: String, found: &mut Vec<String>) {
+    let children: Vec<(String, &toml::Value)> = match node {
+        toml::Value::Table(table) => table
+            .iter()
+            .map(|(k, v)| (format!("{at}.{k}"), v))
+            .collect(),
+        toml::Value::Array(array) => array
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (format!("{at}[{i}]"), v))
+            .collect(),
+        _ => return,
+    };
+    for (path, child) in children {
+        if matches!(child, toml::Value::Array(a) if a.len() == n) {
+            found.push(path.clone());
+        }
+        arrays_of_length(child, n, path, found);
     }
 }
 
@@ -243,6 +301,50 @@ fn leaves_described_as(node: &toml::Value, unexpected: &str, at: String, found: 
     }
 }
 
+/// A field path's segments: `fault[2].std[1]` is `fault`, `2`, `std`, `1`.
+fn field_segments(field: &str) -> Vec<String> {
+    field
+        .split(['.', '[', ']'])
+        .filter(|s| !s.is_empty())
+        .map(str::to_string)
+        .collect()
+}
+
+/// The line of `field` in `text`: of the deepest part of its path written as a table header
+/// (`[[fault]]`, the third of them for `fault[2]`) or as a key (`std = ...`) under one. `None`
+/// when no part is written so (a dotted or quoted key).
+fn line_of_field(text: &str, field: &str) -> Option<usize> {
+    let target = field_segments(field);
+    let mut seen = std::collections::HashMap::<Vec<String>, usize>::new();
+    let mut table: Vec<String> = Vec::new();
+    let mut best: Option<(usize, usize)> = None;
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        let path = if let Some(name) = line.strip_prefix("[[").and_then(|l| l.split_once("]]")) {
+            let mut path = field_segments(name.0.trim());
+            let count = seen.entry(path.clone()).or_insert(0);
+            path.push(count.to_string());
+            *count += 1;
+            table = path.clone();
+            path
+        } else if let Some(name) = line.strip_prefix('[').and_then(|l| l.split_once(']')) {
+            table = field_segments(name.0.trim());
+            table.clone()
+        } else if let Some((key, _)) = line.split_once('=') {
+            let mut path = table.clone();
+            path.push(key.trim().to_string());
+            path
+        } else {
+            continue;
+        };
+        let deeper = best.is_none_or(|(depth, _)| path.len() > depth);
+        if !path.is_empty() && target.starts_with(&path) && deeper {
+            best = Some((path.len(), n + 1));
+        }
+    }
+    best.map(|(_, line)| line)
+}
+
 fn first_line(message: &str) -> String {
     message.lines().next().unwrap_or("").trim().to_string()
 }
@@ -276,6 +378,45 @@ mod tests {
         assert_eq!(err.file, "f.toml");
         assert_eq!(err.field, "inner.value");
         assert!(err.reason.contains("invalid type"), "{err}");
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[allow(dead_code)]
+    struct Pair {
+        inner: PairInner,
+    }
+
+    #[derive(Debug, Deserialize)]
+    #[allow(dead_code)]
+    struct PairInner {
+        pair: [f64; 2],
+    }
+
+    #[test]
+    fn a_field_s_line_is_where_its_key_is_written() {
+        let text = "top = 1\n[[entry]]\nkind = \"pulse\"\n\n[[entry]]\nkind = \"pulse\"\n\
+                    value = [1.0, 2.0]\n[inner]\npair = { a = 1 }\n";
+        assert_eq!(line_of_field(text, "top"), Some(1));
+        assert_eq!(line_of_field(text, "entry[0]"), Some(2));
+        assert_eq!(line_of_field(text, "entry[1].value[1]"), Some(7));
+        assert_eq!(
+            line_of_field(text, "entry[1].at_s"),
+            Some(5),
+            "its table's header"
+        );
+        assert_eq!(
+            line_of_field(text, "inner.pair.a"),
+            Some(9),
+            "in an inline table"
+        );
+        assert_eq!(line_of_field(text, "other"), None);
+    }
+
+    #[test]
+    fn a_wrong_length_names_the_array() {
+        let err = parse_toml::<Pair>("f.toml", "[inner]\npair = [1.0]\n").unwrap_err();
+        assert_eq!(err.field, "inner.pair");
+        assert!(err.reason.starts_with("invalid length 1"), "{err}");
     }
 
     #[test]
@@ -319,6 +460,15 @@ mod tests {
         assert_eq!(
             field(&format!("{entry}value = [1.0, 2.0]\n")),
             "entry[0].at_s"
+        );
+        // An array of the wrong length, too short or too long.
+        assert_eq!(
+            field(&format!("{entry}at_s = 1.0\nvalue = [1.0]\n")),
+            "entry[0].value"
+        );
+        assert_eq!(
+            field(&format!("{entry}at_s = 1.0\nvalue = [1.0, 2.0, 3.0]\n")),
+            "entry[0].value"
         );
         // Two values fit the description: the path stays at the table.
         assert_eq!(

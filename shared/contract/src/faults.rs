@@ -551,6 +551,28 @@ mod tests {
         )
         .unwrap_err();
         assert!(err.to_string().contains("sine"), "{err}");
+        // docs/FAULTS.md: errors name the full path of the field, a wrong-length one too.
+        let plan = "[[fault]]\nat_s = 1.0\nkind = \"kill-controller\"\n\n\
+                    [[fault]]\nat_s = 2.0\nkind = \"sensor-bias\"\nvalue = [0.1, 0.0]\n\n";
+        for (std, reason) in [
+            (
+                "[0.1]",
+                "invalid length 1, expected an array of length 2 (at line 13)",
+            ),
+            (
+                "[0.1, 0.2, 0.3]",
+                "invalid length 3, expected 2 elements in sequence (at line 13)",
+            ),
+        ] {
+            let err = load(&format!(
+                "{plan}[[fault]]\nat_s = 3.0\nkind = \"sensor-noise\"\nstd = {std}\n"
+            ))
+            .unwrap_err();
+            assert_eq!(
+                (err.field.as_str(), err.reason.as_str()),
+                ("fault[2].std", reason)
+            );
+        }
     }
 
     fn monitor_of(fault: Fault) -> FaultMonitor {
