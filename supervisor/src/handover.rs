@@ -6,6 +6,7 @@
 
 use anyhow::Context;
 use contract::gains::RefusedGainSet;
+use contract::{ConfigError, COMMAND_LINE};
 use ipc::{self, Inlet, Outlet, Role, RunId, Topic};
 use std::time::{Duration, Instant};
 use wire::{EventSample, GainSample, GainSource};
@@ -38,8 +39,32 @@ fn answer_to(e: &EventSample, id: u64) -> Option<(String, i32)> {
 const RECORD_GRACE: Duration = Duration::from_millis(250);
 
 /// Sends the set and prints the controller's answer; the exit code is 0 if it applied the set,
-/// 2 if it refused it.
+/// 2 if it refused it. Without an answer, what this command made of the run goes with it if no
+/// process of the run is left (a run that has ended leaves nothing behind, this visit included),
+/// and the error says which it was: no process of the run (bad input), or no answer from one.
 pub fn run(request: &GainsRequest) -> anyhow::Result<i32> {
+    let answered = hand_over(request);
+    if let Ok(Some(exit_code)) = answered {
+        return Ok(exit_code);
+    }
+    let (ended, _) = ipc::remove_leftovers_if_ended(&request.run_id);
+    answered?;
+    let run_id = &request.run_id;
+    let waited = request.timeout.as_millis();
+    if ended {
+        return Err(ConfigError::new(
+            COMMAND_LINE,
+            "--run",
+            format!("no process of run {run_id} is running (it has ended, or never started); nothing answered within {waited} ms"),
+        )
+        .into());
+    }
+    anyhow::bail!("no answer from the controller of run {run_id} within {waited} ms (is the run still going?)")
+}
+
+/// Sends the set and waits for the answer, which it prints; `None` if none came in time. Its
+/// node and ports are gone when it returns.
+fn hand_over(request: &GainsRequest) -> anyhow::Result<Option<i32>> {
     let run_id = &request.run_id;
     let node = ipc::create_node(run_id, Role::Supervisor)?;
     let events: Inlet<EventSample> = Inlet::open(&node, run_id, Topic::Events, Role::Supervisor)?;
@@ -67,17 +92,13 @@ pub fn run(request: &GainsRequest) -> anyhow::Result<i32> {
             // (ipc::provenance): keep ours a moment, for a supervisor a host stall
             // held up, before it goes with this process.
             std::thread::sleep(RECORD_GRACE);
-            drop(outlet);
-            return Ok(exit_code);
+            return Ok(Some(exit_code));
         }
         let _ = events
             .listener()
             .timed_wait(|_| {}, Duration::from_millis(20));
     }
-    anyhow::bail!(
-        "no answer from the controller of run {run_id} within {} ms (is the run still going?)",
-        request.timeout.as_millis()
-    )
+    Ok(None)
 }
 
 #[cfg(test)]

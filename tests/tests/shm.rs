@@ -1,6 +1,7 @@
 //! Shared memory and iceoryx2 files of a run: user-only while it runs, nothing left after it
 //! ends cleanly, and nothing left of a SIGKILLed run once the next run has swept it (with the
-//! stale-age threshold lowered by `CLMR_STALE_AGE_S`).
+//! stale-age threshold lowered by `CLMR_STALE_AGE_S`); nor of a `supervisor gains` that found
+//! no run to hand its set to.
 
 use crate::common::*;
 use ipc::{run_files, RunId, STALE_AGE_ENV};
@@ -91,4 +92,61 @@ fn a_killed_run_is_gone_after_the_next_run_and_the_stale_age() {
     );
     // The next run left nothing of its own either.
     assert_eq!(run_files(&run_id_of(&next)), Vec::<PathBuf>::new());
+}
+
+/// `supervisor gains` to a run id no process has: refused as bad input, and what its own visit
+/// made of the run (the node, the services and the management segment) is gone with it.
+#[test]
+fn a_handover_to_a_run_without_processes_leaves_nothing_behind() {
+    let _machine = shared_machine();
+    let id = format!("no-such-run-{}", std::process::id());
+    let run = RunId::new(&id).unwrap();
+    assert_eq!(run_files(&run), Vec::<PathBuf>::new(), "before");
+    let out = command("supervisor")
+        .args(["gains", "--run", &id, "--gains", "455,497,0.004,0.003"])
+        .args(["--timeout-ms", "100"])
+        .output()
+        .expect("supervisor runs");
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert_eq!(
+        String::from_utf8_lossy(&out.stderr),
+        format!(
+            "supervisor: error: command line: field `--run`: no process of run {id} is running \
+             (it has ended, or never started); nothing answered within 100 ms\n"
+        )
+    );
+    assert_eq!(run_files(&run), Vec::<PathBuf>::new(), "left behind");
+}
+
+/// `supervisor gains --run DIR` on a finished run says so from its report.json, without a visit
+/// to the run's shared memory.
+#[test]
+fn a_handover_to_a_finished_run_folder_is_refused_by_its_report() {
+    let _machine = shared_machine();
+    let (_tmp, dir) = out_dir("shm-finished");
+    let out = short_run(&dir, &[]);
+    assert!(out.status.success(), "{}", text(&out));
+    let run = run_id_of(&dir);
+    let t_s = &report(&dir)["outcome"]["t_s"];
+    let out = command("supervisor")
+        .args([
+            "gains",
+            "--run",
+            dir.to_str().unwrap(),
+            "--gains",
+            "455,497,0.004,0.003",
+        ])
+        .output()
+        .expect("supervisor runs");
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert_eq!(
+        String::from_utf8_lossy(&out.stderr),
+        format!(
+            "supervisor: error: command line: field `--run`: {} is a run that has finished: its \
+             report.json says it ended `completed` at {t_s} s; a gain set goes to a run that is \
+             still going\n",
+            dir.display()
+        )
+    );
+    assert_eq!(run_files(&run), Vec::<PathBuf>::new(), "left behind");
 }

@@ -181,8 +181,8 @@ pub use services::{
     PREFIX_ROOT, SERVICE_ROOT,
 };
 pub use stale::{
-    cleanup_stale_runs, remove_run_leftovers, run_files, stale_run_age, StaleCleanup,
-    STALE_AGE_ENV, STALE_RUN_AGE,
+    cleanup_stale_runs, remove_leftovers_if_ended, remove_run_leftovers, run_files,
+    run_has_live_nodes, stale_run_age, StaleCleanup, STALE_AGE_ENV, STALE_RUN_AGE,
 };
 pub use waiting::{request_termination, termination_requested, wait_turn, waitset, Turn};
 pub use wire::Role;

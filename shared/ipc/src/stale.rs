@@ -161,6 +161,31 @@ pub fn remove_run_leftovers(run: &RunId) -> Vec<PathBuf> {
     run_files(run)
 }
 
+/// Whether a process of `run` other than dead ones still has a node: one that is alive, or one
+/// this process cannot tell (another user's, or half made).
+pub fn run_has_live_nodes(run: &RunId) -> bool {
+    let Ok(cfg) = config_for_prefix(&run.prefix()) else {
+        return false;
+    };
+    let mut live = false;
+    let _ = Node::<Svc>::list(&cfg, |state| {
+        live |= !matches!(state, NodeState::Dead(_));
+        CallbackProgression::Continue
+    });
+    live
+}
+
+/// [`remove_run_leftovers`] for a run nobody is in any more: a visitor of a run that has ended
+/// (`supervisor gains` on a finished run) must not leave the segment its node re-created, and
+/// must not take the one of a run still going. Returns whether the run had no live node, and
+/// what is still there of it.
+pub fn remove_leftovers_if_ended(run: &RunId) -> (bool, Vec<PathBuf>) {
+    if run_has_live_nodes(run) {
+        return (false, run_files(run));
+    }
+    (true, remove_run_leftovers(run))
+}
+
 /// Every file and shared-memory segment of `run`'s prefix: in /dev/shm and anywhere under the
 /// iceoryx2 root (node directories are named by node id, their files by prefix).
 pub fn run_files(run: &RunId) -> Vec<PathBuf> {
@@ -234,6 +259,23 @@ mod tests {
         assert_eq!(stale_age_from(Some(" 0 ")), Duration::ZERO);
         assert_eq!(stale_age_from(Some("-1")), STALE_RUN_AGE);
         assert_eq!(stale_age_from(Some("soon")), STALE_RUN_AGE);
+    }
+
+    #[test]
+    fn a_run_s_files_go_only_once_its_last_node_has() {
+        let run = RunId::new(&format!("stale-test-{}", std::process::id())).unwrap();
+        let node = crate::create_node(&run, wire::Role::Supervisor).unwrap();
+        assert!(run_has_live_nodes(&run));
+        let (ended, left) = remove_leftovers_if_ended(&run);
+        assert!(!ended, "a live node keeps its run");
+        assert!(
+            left.iter()
+                .any(|f| f.to_string_lossy().ends_with(".global_mgmt")),
+            "{left:?}"
+        );
+        drop(node);
+        assert!(!run_has_live_nodes(&run));
+        assert_eq!(remove_leftovers_if_ended(&run), (true, Vec::new()));
     }
 
     #[test]

@@ -4,6 +4,7 @@ use clap::Args;
 use contract::{ConfigError, GainFile, GainSet, COMMAND_LINE};
 use flags::whole;
 use ipc::RunId;
+use output::run_folder::{report_json, REPORT_FILE};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 use supervisor_core::handover::GainsRequest;
@@ -85,10 +86,12 @@ fn raw_list(text: &str) -> Result<[f64; 4], ConfigError> {
     Ok(out)
 }
 
-/// `--run`: a run folder (its run.json names the run) or a run id.
+/// `--run`: a run folder (its run.json names the run) or a run id. A folder whose run has ended
+/// is refused at once, without a visit to the run's shared memory.
 fn run_id_of(run: &str) -> anyhow::Result<RunId> {
     let path = Path::new(run);
     if path.is_dir() {
+        refuse_a_finished_run(path)?;
         let info = read_run_info(path)?;
         return Ok(RunId::new(&info.run_id)?);
     }
@@ -100,6 +103,32 @@ fn run_id_of(run: &str) -> anyhow::Result<RunId> {
         )
         .into()
     })
+}
+
+/// The supervisor writes report.json when the run has ended, and only then.
+fn refuse_a_finished_run(dir: &Path) -> Result<(), ConfigError> {
+    if !dir.join(REPORT_FILE).exists() {
+        return Ok(());
+    }
+    let says = match report_json(dir) {
+        Ok(report) => {
+            let outcome = &report["outcome"];
+            format!(
+                "its {REPORT_FILE} says it ended `{}` at {} s",
+                outcome["status"].as_str().unwrap_or("?"),
+                outcome["t_s"]
+            )
+        }
+        Err(err) => format!("it has a {REPORT_FILE}, written when a run ends ({err})"),
+    };
+    Err(ConfigError::new(
+        COMMAND_LINE,
+        "--run",
+        format!(
+            "{} is a run that has finished: {says}; a gain set goes to a run that is still going",
+            dir.display()
+        ),
+    ))
 }
 
 #[cfg(test)]
@@ -139,6 +168,44 @@ mod tests {
         assert_eq!(raw.gains, [1.0, 2.0, -3.0, 0.0]);
         assert!(!raw.bumpless);
         assert_eq!(raw.timeout, Duration::from_millis(50));
+    }
+
+    #[test]
+    fn a_finished_run_is_refused_by_its_report_before_any_ipc() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path().to_str().unwrap();
+        std::fs::write(
+            dir.path().join("report.json"),
+            r#"{"outcome": {"status": "completed", "message": "completed 2000 periods", "t_s": 2.0}}"#,
+        )
+        .unwrap();
+        let args = ["gains", "--run", run, "--gains", "455,497,0.004,0.003"];
+        let err = Gains::try_parse_from(args)
+            .unwrap()
+            .args
+            .request()
+            .unwrap_err();
+        let err = err
+            .downcast_ref::<ConfigError>()
+            .expect("bad input, exit 2");
+        assert_eq!(
+            err.to_string(),
+            format!(
+                "command line: field `--run`: {run} is a run that has finished: its report.json \
+                 says it ended `completed` at 2.0 s; a gain set goes to a run that is still going"
+            )
+        );
+        std::fs::write(dir.path().join("report.json"), "{").unwrap();
+        let err = Gains::try_parse_from(args)
+            .unwrap()
+            .args
+            .request()
+            .unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("is a run that has finished: it has a report.json"),
+            "{err}"
+        );
     }
 
     #[test]
