@@ -8,6 +8,7 @@ mod common;
 
 mod crashes;
 mod doc_commands;
+mod doc_facts;
 mod docs;
 mod hostile;
 mod live;

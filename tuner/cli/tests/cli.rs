@@ -121,6 +121,121 @@ fn gwo_improves_on_its_first_iteration_and_writes_a_gain_file_that_sim_reproduce
     assert!(same_number(iae, best), "{iae} vs {best}");
 }
 
+/// A gain file, robust or not, is never silently replaced: a second run to the same file, by
+/// default or by `--out`, is refused before it tunes, and `--force` replaces it.
+#[test]
+fn gwo_refuses_to_overwrite_a_gain_file_unless_forced() {
+    let dir = tempdir();
+    let d = dir.path();
+    let small = [
+        "--criterion",
+        "iae",
+        "--wolves",
+        "3",
+        "--iterations",
+        "1",
+        "--duration",
+        "0.5",
+    ];
+    let gwo = |extra: &[&str]| {
+        let args: Vec<&str> = ["gwo"].iter().chain(&small).chain(extra).copied().collect();
+        tuner(d, &args)
+    };
+    let robust = ["--robust", "2", "--uncertainty", "10"];
+    ok(&gwo(&robust));
+    let default = d.join("runs/gwo-iae-1/gains.toml");
+    let first = std::fs::read_to_string(&default).unwrap();
+    assert!(
+        first.contains("source = \"gwo-iae-robust2-mean\""),
+        "{first}"
+    );
+
+    let out = gwo(&[]);
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(
+        String::from_utf8_lossy(&out.stderr),
+        "tuner: error: runs/gwo-iae-1/gains.toml: exists already (source = \"gwo-iae-robust2-mean\"); \
+         tuner gwo does not overwrite it: give --out FILE to write elsewhere, or --force to \
+         replace it and the files beside it\n"
+    );
+    assert_eq!(std::fs::read_to_string(&default).unwrap(), first);
+
+    // Any one of the four files is kept, the gain file given by --out as well.
+    std::fs::create_dir(d.join("mine")).unwrap();
+    std::fs::write(d.join("mine/g-gwo.json"), "{}").unwrap();
+    let out = gwo(&["--out", "mine/g.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .starts_with("tuner: error: mine/g-gwo.json: exists already;"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!d.join("mine/g.toml").exists());
+
+    ok(&gwo(&["--force"]));
+    let replaced = std::fs::read_to_string(&default).unwrap();
+    assert!(replaced.contains("source = \"gwo-iae\""), "{replaced}");
+}
+
+/// The summary's fitness is what it says it is made of: over draws with `--risk p90`, the terms
+/// of the one draw it takes, whose sum it is.
+#[test]
+fn gwo_robust_p90_prints_the_draw_its_fitness_is_made_of() {
+    let dir = tempdir();
+    let d = dir.path();
+    let stdout = ok(&tuner(
+        d,
+        &[
+            "gwo",
+            "--criterion",
+            "iae",
+            "--wolves",
+            "4",
+            "--iterations",
+            "2",
+            "--duration",
+            "1",
+            "--robust",
+            "5",
+            "--uncertainty",
+            "20",
+            "--risk",
+            "p90",
+            "--out",
+            "p90.toml",
+        ],
+    ));
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("fitness "))
+        .unwrap_or_else(|| panic!("no fitness line in {stdout}"));
+    // fitness F = p90 of 5 draws' fitness = draw I: Σ IAE C + 0 × effort E N·m/s
+    let words: Vec<&str> = line.split_whitespace().collect();
+    assert_eq!(
+        words[2..9],
+        ["=", "p90", "of", "5", "draws'", "fitness", "="],
+        "{line}"
+    );
+    assert_eq!(
+        (words[9], words[11], words[12]),
+        ("draw", "Σ", "IAE"),
+        "{line}"
+    );
+    assert_eq!(words[14..17], ["+", "0", "×"], "{line}");
+    assert_eq!(
+        words[1], words[13],
+        "W = 0: the fitness is the draw's Σ IAE"
+    );
+    let draw: usize = words[10].trim_end_matches(':').parse().unwrap();
+    let summary = json_file(&d.join("p90-gwo.json"));
+    assert_eq!(summary["robust"]["draw"], draw);
+    assert_eq!(
+        format!("{:.6e}", summary["fitness"].as_f64().unwrap()),
+        words[1]
+    );
+}
+
 #[test]
 fn gwo_gains_depend_on_the_seed_not_on_the_thread_count() {
     let dir = tempdir();
@@ -203,6 +318,35 @@ fn fuzzy_eval_prints_firing_consequents_and_each_output() {
     )))
     .unwrap();
     assert!((zero["k2"]["y"].as_f64().unwrap() - 400.0).abs() < 1e-9);
+}
+
+/// A fuzzy configuration with one key of one output keeps every other default (TUNING.md).
+#[test]
+fn fuzzy_eval_takes_a_configuration_of_one_key() {
+    let dir = tempdir();
+    let d = dir.path();
+    std::fs::write(d.join("one.toml"), "[outputs.t1]\nS = [0.001, 0.002]\n").unwrap();
+    let stdout = ok(&tuner(
+        d,
+        &[
+            "fuzzy-eval",
+            "--e-v",
+            "0",
+            "--e-psi-dot",
+            "0",
+            "--config",
+            "one.toml",
+        ],
+    ));
+    let doc: Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(
+        doc["consequents"]["t1"],
+        serde_json::json!([[0.001, 0.002], [0.0095, 0.0105], [0.018, 0.02]])
+    );
+    assert_eq!(
+        doc["consequents"]["t2"],
+        serde_json::json!([[0.002, 0.003], [0.0095, 0.0105], [0.018, 0.02]])
+    );
 }
 
 #[test]
@@ -376,6 +520,45 @@ fn bad_input_exits_2_naming_the_flag_or_the_file_and_field() {
         d,
         &["fuzzy-eval", "--e-v", "nan", "--e-psi-dot", "0"],
         &["--e-v"],
+    );
+}
+
+/// A negative number after a flag is its value, refused by our check that names the flag, not
+/// clap's "unexpected argument '-1' found".
+#[test]
+fn negative_numbers_are_values_refused_by_their_flag() {
+    let dir = tempdir();
+    let d = dir.path();
+    refused(
+        d,
+        &["gwo", "--criterion", "ise", "--duration", "-1"],
+        &["command line: field `--duration`: is -1; it must be a finite number of seconds > 0"],
+    );
+    refused(
+        d,
+        &["sim", "--gains", "-455,497,0.004,0.003"],
+        &["command line: field `--gains k1`: is -455; it must be > 0"],
+    );
+    refused(
+        d,
+        &[
+            "sweep",
+            "--gains",
+            "455,497,0.004,0.003",
+            "--gains",
+            "-1,2,3,4",
+        ],
+        &["command line: field `--gains k1`: is -1; it must be > 0"],
+    );
+    refused(
+        d,
+        &["replay", "somewhere", "--tolerance", "-1"],
+        &["command line: field `--tolerance`: is -1; it must be a finite number of N·m >= 0"],
+    );
+    refused(
+        d,
+        &["sweep", "--runs", "-1"],
+        &["invalid value '-1' for '--runs <RUNS>': it must be a whole number >= 0"],
     );
 }
 

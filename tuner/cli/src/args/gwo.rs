@@ -23,7 +23,7 @@ pub struct GwoArgs {
     #[command(flatten)]
     pub optimiser: OptimiserArgs,
     /// Override the scenario's horizon (s).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Torque limits |τ1|,|τ2| in N·m set on the scenario's plant (0 turns a channel's off).
     #[arg(long, allow_hyphen_values = true)]
@@ -32,6 +32,10 @@ pub struct GwoArgs {
     /// curve (CSV and PNG) and a JSON summary go beside it.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Replace the gain file and the files beside it if they exist (without it, an existing
+    /// one is kept and the run refused, exit 2).
+    #[arg(long)]
+    pub force: bool,
     #[command(flatten)]
     pub robust: RobustArgs,
 }
@@ -53,6 +57,7 @@ impl GwoArgs {
             config,
             robust,
             out: self.out.clone(),
+            overwrite: self.force,
         })
     }
 }
