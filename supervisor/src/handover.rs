@@ -55,11 +55,16 @@ pub fn run(request: &GainsRequest) -> anyhow::Result<i32> {
         return Err(ConfigError::new(
             COMMAND_LINE,
             "--run",
-            format!("no process of run {run_id} is running (it has ended, or never started); nothing answered within {waited} ms"),
+            format!(
+                "no process of run {run_id} is running (it has ended, or never started); \
+                 nothing answered within {waited} ms"
+            ),
         )
         .into());
     }
-    anyhow::bail!("no answer from the controller of run {run_id} within {waited} ms (is the run still going?)")
+    anyhow::bail!(
+        "no answer from the controller of run {run_id} within {waited} ms (is the run still going?)"
+    )
 }
 
 /// Sends the set and waits for the answer, which it prints; `None` if none came in time. Its

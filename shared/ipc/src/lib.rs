@@ -124,7 +124,8 @@
 //! once none of its nodes is left and they are older than [`STALE_RUN_AGE`] (60 s;
 //! `CLMR_STALE_AGE_S` overrides it). A run that ends cleanly leaves nothing: the supervisor
 //! removes its prefix's management segment ([`remove_run_leftovers`]) after the last node of the
-//! run is gone. Every file of a run is user-only: [`create_node`] narrows the management
+//! run is gone, and a visitor that finds no process of the run (`supervisor gains` on a run that
+//! has ended) removes what its own node re-created ([`remove_leftovers_if_ended`]). Every file of a run is user-only: [`create_node`] narrows the management
 //! segment, which iceoryx2 creates 0666, to 0600.
 //!
 //! # iceoryx2 0.10 gotchas
