@@ -94,6 +94,17 @@ fn a_killed_run_is_gone_after_the_next_run_and_the_stale_age() {
     assert_eq!(run_files(&run_id_of(&next)), Vec::<PathBuf>::new());
 }
 
+/// `supervisor gains --run RUN --gains … EXTRA`, which must exit 2 (bad input): its stderr.
+fn refused_handover(run: &str, extra: &[&str]) -> String {
+    let out = command("supervisor")
+        .args(["gains", "--run", run, "--gains", "455,497,0.004,0.003"])
+        .args(extra)
+        .output()
+        .expect("supervisor runs");
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
 /// `supervisor gains` to a run id no process has: refused as bad input, and what its own visit
 /// made of the run (the node, the services and the management segment) is gone with it.
 #[test]
@@ -102,14 +113,8 @@ fn a_handover_to_a_run_without_processes_leaves_nothing_behind() {
     let id = format!("no-such-run-{}", std::process::id());
     let run = RunId::new(&id).unwrap();
     assert_eq!(run_files(&run), Vec::<PathBuf>::new(), "before");
-    let out = command("supervisor")
-        .args(["gains", "--run", &id, "--gains", "455,497,0.004,0.003"])
-        .args(["--timeout-ms", "100"])
-        .output()
-        .expect("supervisor runs");
-    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
     assert_eq!(
-        String::from_utf8_lossy(&out.stderr),
+        refused_handover(&id, &["--timeout-ms", "100"]),
         format!(
             "supervisor: error: command line: field `--run`: no process of run {id} is running \
              (it has ended, or never started); nothing answered within 100 ms\n"
@@ -128,19 +133,8 @@ fn a_handover_to_a_finished_run_folder_is_refused_by_its_report() {
     assert!(out.status.success(), "{}", text(&out));
     let run = run_id_of(&dir);
     let t_s = &report(&dir)["outcome"]["t_s"];
-    let out = command("supervisor")
-        .args([
-            "gains",
-            "--run",
-            dir.to_str().unwrap(),
-            "--gains",
-            "455,497,0.004,0.003",
-        ])
-        .output()
-        .expect("supervisor runs");
-    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
     assert_eq!(
-        String::from_utf8_lossy(&out.stderr),
+        refused_handover(dir.to_str().unwrap(), &[]),
         format!(
             "supervisor: error: command line: field `--run`: {} is a run that has finished: its \
              report.json says it ended `completed` at {t_s} s; a gain set goes to a run that is \
