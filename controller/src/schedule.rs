@@ -72,6 +72,20 @@ impl GainSchedule {
         }
     }
 
+    /// The set for the cycle after the state of `step` whose sensed velocities are `sensed_v`,
+    /// from the errors the controller sees, e = V_d(t_step) − sensed V (eq. 24): what the
+    /// supervisor hands over, and what `tuner replay` computes again from a recorded state.
+    #[inline]
+    pub fn next_gains_after_state(
+        &self,
+        scenario: &Scenario,
+        step: u64,
+        sensed_v: [f64; 2],
+    ) -> Option<GainSet> {
+        let v_d = scenario.reference.value(step as f64 * scenario.dt_s);
+        self.next_gains(crate::velocity_error(v_d, sensed_v))
+    }
+
     /// report.json's record of the scheduled sets: from the second cycle on, a new set every
     /// cycle (id 1 is the first the supervisor hands over; the trace has them all). `None` for
     /// `Fixed`.

@@ -337,10 +337,10 @@ pub fn replay(recording: &Recording, which: &ReplayedController) -> Result<Repla
                 ReplayedController::Recorded | ReplayedController::Law(_) => torque.gains(),
                 ReplayedController::Scheduled { schedule, .. } if timed_by_recording => {
                     match set.and_then(RecordedGainSet::scheduled_from) {
-                        Some(seq) => recording
-                            .states
-                            .get(&seq)
-                            .and_then(|s| scheduled_from_state(schedule, scenario, s)),
+                        Some(seq) => recording.states.get(&seq).and_then(|s| {
+                            let sensed = [s.sensed_v?, s.sensed_psi_dot?];
+                            schedule.next_gains_after_state(scenario, s.step, sensed)
+                        }),
                         // A handover (`supervisor gains`) replaced the schedule's set.
                         None => torque.gains(),
                     }
@@ -379,18 +379,6 @@ pub fn replay(recording: &Recording, which: &ReplayedController) -> Result<Repla
         });
     }
     Ok(out)
-}
-
-/// The fuzzy scheduler's set from a recorded state, computed as the supervisor computes it: from
-/// e = V_d − the sensed V the controller saw. `None` if the state was not finite.
-fn scheduled_from_state(
-    schedule: &GainSchedule,
-    scenario: &Scenario,
-    state: &RecordedState,
-) -> Option<GainSet> {
-    let v_d = scenario.reference.value(state.step as f64 * scenario.dt_s);
-    let sensed = [state.sensed_v?, state.sensed_psi_dot?];
-    schedule.next_gains(controller::velocity_error(v_d, sensed))
 }
 
 /// replay.json: the comparison and what was compared.

@@ -170,7 +170,7 @@ impl Collector {
         if self.faults.watches_physics() {
             self.faults.observe_state(&s, velocity_error(v_d, s.v));
         }
-        let scheduled = self.scheduling.next(&s, v_d);
+        let scheduled = self.scheduling.next(&s, scenario);
         if let Some(record) = self.timing.on_state(&s) {
             self.recording.record(Record::Timing(record));
         }

@@ -2,8 +2,8 @@
 //! state (handed to the controller at once), and the record of every set the run used.
 
 use contract::report::GainSetUse;
-use contract::{GainSet, ResolvedRun};
-use controller::{velocity_error, GainSchedule};
+use contract::{GainSet, ResolvedRun, Scenario};
+use controller::GainSchedule;
 use wire::{GainSample, GainSource, StateSample};
 
 #[derive(Debug)]
@@ -33,10 +33,10 @@ impl GainScheduling {
     }
 
     /// The set for the cycle after state `s`, from the errors the controller sees
-    /// (e = V_d − sensed V, computed as the controller does, so lockstep equals offline).
-    pub fn next(&self, s: &StateSample, v_d: [f64; 2]) -> Option<GainSample> {
+    /// (computed as the controller does, so lockstep equals offline).
+    pub fn next(&self, s: &StateSample, scenario: &Scenario) -> Option<GainSample> {
         self.schedule
-            .next_gains(velocity_error(v_d, s.sensed_v))
+            .next_gains_after_state(scenario, s.step, s.sensed_v)
             .map(|g| GainSample {
                 gains: g.to_array(),
                 bumpless: 0,
